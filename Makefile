@@ -1,0 +1,46 @@
+# viewseg: the two commands of the README.
+#   make demo   installs what is missing, then runs the whole pipeline on the built-in scenes (outputs/demo/)
+#   make test   installs what is missing, then runs the test suite
+#
+# Installing is idempotent: Debian packages only when missing, the virtual environment only when
+# pyproject.toml changed since the last install. Override PYTHON, VENV or DEMO_OUT on the command line.
+
+PYTHON   ?= python3
+VENV     ?= .venv
+DEMO_OUT ?= outputs/demo
+BIN      := $(VENV)/bin
+STAMP    := $(VENV)/.viewseg-installed
+
+# EGL + Mesa for offscreen OpenGL (software llvmpipe without a GPU), libusb for open3d.
+DEB_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libusb-1.0-0
+
+export PYOPENGL_PLATFORM ?= egl
+
+.PHONY: demo test install system-deps clean-demo
+
+install: system-deps $(STAMP)
+
+system-deps:
+	@command -v dpkg >/dev/null 2>&1 || { echo "not a Debian system: install EGL/Mesa and libusb-1.0 yourself"; exit 0; }; \
+	missing=""; for p in $(DEB_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = 0 ]; then echo "installing Debian packages:$$missing"; \
+	    apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$missing; \
+	  else echo "missing Debian packages:$$missing"; echo "run: sudo apt-get install -y$$missing"; exit 1; fi; \
+	fi
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[test]'
+	@touch $(STAMP)
+
+test: install
+	$(BIN)/python -m pytest -q
+
+demo: install
+	$(BIN)/viewseg-synth --out $(DEMO_OUT)/scenes --num-scenes 4 --seed 0
+	@echo "demo outputs in $(DEMO_OUT)/ (scene previews: $(DEMO_OUT)/scenes/*/preview.png)"
+
+clean-demo:
+	rm -rf $(DEMO_OUT)
