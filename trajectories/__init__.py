@@ -14,6 +14,25 @@ from viewseg.trajectories.camera import (
     project_points,
     rotation_angle_deg,
 )
+from viewseg.trajectories.circle import (
+    LOOK_MODES,
+    PROBE_DIRECTIONS,
+    CircleConfig,
+    FreeSpace,
+    Trajectory,
+    circle_trajectory,
+    yaw_pitch_c2w,
+)
+from viewseg.trajectories.pairs import (
+    Pair,
+    PairCheck,
+    PairConfig,
+    frustum_overlap,
+    pair_qualifies,
+    pairs_from_json,
+    pairs_to_json,
+    select_pairs,
+)
 
 __all__ = [
     "DEFAULT_INTRINSICS",
@@ -27,4 +46,21 @@ __all__ = [
     "pixel_rays",
     "project_points",
     "rotation_angle_deg",
+    # circling trajectories
+    "LOOK_MODES",
+    "PROBE_DIRECTIONS",
+    "CircleConfig",
+    "FreeSpace",
+    "Trajectory",
+    "circle_trajectory",
+    "yaw_pitch_c2w",
+    # source-target pairs
+    "Pair",
+    "PairCheck",
+    "PairConfig",
+    "frustum_overlap",
+    "pair_qualifies",
+    "pairs_from_json",
+    "pairs_to_json",
+    "select_pairs",
 ]
