@@ -1,0 +1,25 @@
+"""Shared fixtures: small generated scenes written in Replica's format (session-wide, built once)."""
+
+import os
+
+import pytest
+
+os.environ.setdefault("PYOPENGL_PLATFORM", "egl")  # before any test imports OpenGL
+
+
+@pytest.fixture(scope="session")
+def tiny_scenes_dir(tmp_path_factory):
+    """Two coarse procedural rooms (about 40 k faces each) under one folder, as viewseg-synth writes them."""
+    from viewseg.scenes.replica_io import write_replica_scene
+    from viewseg.scenes.synth.generate import generate_scene
+
+    root = tmp_path_factory.mktemp("tiny_scenes")
+    for index in range(2):
+        scene = generate_scene(seed=7, index=index, faces_target=40_000)
+        write_replica_scene(root / scene.name, scene)
+    return root
+
+
+@pytest.fixture(scope="session")
+def tiny_scene_dir(tiny_scenes_dir):
+    return sorted(p for p in tiny_scenes_dir.iterdir() if p.is_dir())[0]

@@ -1,0 +1,167 @@
+"""viewseg-render's dataset writer: layout, encodings, resume after a kill, bad input, exports, CLI."""
+
+import hashlib
+import json
+
+import numpy as np
+import pytest
+
+from viewseg.labelmaps import get_label_set, instance_to_class_table
+from viewseg.render import images
+from viewseg.render.cli import main as render_main
+from viewseg.render.dataset import DatasetError, RenderConfig, render_scene
+from viewseg.scenes.errors import SceneFormatError
+from viewseg.scenes.replica_io import read_semantic_info
+from viewseg.trajectories.camera import Intrinsics, c2w_gl_to_opencv
+from viewseg.trajectories.circle import CircleConfig
+from viewseg.trajectories.pairs import PairConfig, pairs_from_json
+
+SMALL = dict(width=96, height=72, circle=CircleConfig(num_views=10), pairs=PairConfig())
+
+
+def tree_hashes(root):
+    return {str(p.relative_to(root)): hashlib.sha1(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def rendered(tiny_scene_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("ds") / "scene"
+    cfg = RenderConfig(label_set="nyu13", float_depth=True, semantic_nerf=True, **SMALL)
+    result = render_scene(tiny_scene_dir, out, cfg, progress=False)
+    return out, cfg, result
+
+
+def test_layout_and_metadata(rendered):
+    out, cfg, result = rendered
+    assert result.state == "complete" and result.num_views == 10 and result.rendered == 10
+    for d in ("rgb", "instance", "semantic", "depth"):
+        assert sorted(p.name for p in (out / d).iterdir()) == [f"{i:06d}.png" for i in range(10)]
+    assert len(list((out / "depth_float").glob("*.npy"))) == 10
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["state"] == "complete" and manifest["label_set"] == "nyu13"
+    assert manifest["depth_scale"] == 0.001 and manifest["ignore_index"] == 255
+    assert manifest["versions"]["renderer"] == "pyrender-egl" and manifest["versions"]["pyrender"]
+    cams = json.loads((out / "cameras.json").read_text())
+    assert Intrinsics.from_dict(cams["intrinsics"]) == cfg.intrinsics()
+    assert "Z-up" in cams["world"] and cams["camera_axes"].startswith("opencv")
+    assert (out / "contact_sheet.png").stat().st_size > 1000
+    assert not list(out.rglob("*.tmp*"))  # no temp file left over
+
+
+def test_encodings_agree_with_each_other(rendered, tiny_scene_dir):
+    out, cfg, _ = rendered
+    info = read_semantic_info(tiny_scene_dir / "habitat" / "info_semantic.json")
+    table = instance_to_class_table(info, get_label_set("nyu13"))
+    for i in (0, 5):
+        n = f"{i:06d}"
+        inst = images.read_label16(out / "instance" / f"{n}.png", (72, 96))
+        sem = images.read_label8(out / "semantic" / f"{n}.png", (72, 96))
+        np.testing.assert_array_equal(sem, table[inst])
+        depth_png = images.read_depth(out / "depth" / f"{n}.png")
+        depth_f = np.load(out / "depth_float" / f"{n}.npy")
+        assert np.abs(depth_png - depth_f).max() <= 0.0005 + 1e-6  # millimetre rounding
+        assert ((depth_f > 0) == (inst > 0)).all()  # 0 = no hit in both
+        assert images.read_rgb(out / "rgb" / f"{n}.png").shape == (72, 96, 3)
+
+
+def test_pairs_follow_the_rules(rendered):
+    out, cfg, result = rendered
+    pairs = pairs_from_json((out / "pairs.json").read_text())
+    assert len(pairs) == result.num_pairs > 0
+    for p in pairs:
+        assert len(p.sources) == 4 and p.target not in p.sources
+        assert min(p.overlaps) >= 0.10 and min(p.translations) > 0.5 and min(p.rotations_deg) >= 30.0
+
+
+def test_nerfstudio_transforms(rendered):
+    out, cfg, _ = rendered
+    tf = json.loads((out / "transforms.json").read_text())
+    cams = json.loads((out / "cameras.json").read_text())
+    assert (tf["w"], tf["h"]) == (96, 72) and tf["fl_x"] == cfg.intrinsics().fx
+    for f, c in zip(tf["frames"], cams["frames"]):
+        assert (out / f["file_path"]).exists() and (out / f["depth_file_path"]).exists()
+        np.testing.assert_allclose(c2w_gl_to_opencv(np.array(f["transform_matrix"])), c["c2w_opencv"], atol=1e-12)
+
+
+def test_semantic_nerf_layout(rendered):
+    out, _, _ = rendered
+    sn = out / "semantic_nerf"
+    sem = images.read_label8(out / "semantic" / "000003.png")
+    sn_sem = images.read_label8(sn / "semantic_class" / "semantic_class_3.png")
+    np.testing.assert_array_equal(sn_sem, np.where(sem == 255, 0, sem))  # nyu13 is 1-based: 0 = void
+    traj = np.loadtxt(sn / "traj_w_c.txt").reshape(-1, 4, 4)
+    cams = json.loads((out / "cameras.json").read_text())
+    np.testing.assert_allclose(traj, [f["c2w_opencv"] for f in cams["frames"]], atol=1e-7)
+    assert (sn / "rgb" / "rgb_9.png").read_bytes() == (out / "rgb" / "000009.png").read_bytes()
+
+
+class DyingRenderer:
+    """Wraps a renderer and raises after ``n`` renders, like a job killed mid-way."""
+
+    name = "pyrender-egl"
+
+    def __init__(self, inner, n):
+        self.inner, self.n = inner, n
+        self.gl_renderer, self.gl_version = inner.gl_renderer, inner.gl_version
+
+    def set_mesh(self, mesh):
+        self.inner.set_mesh(mesh)
+
+    def render(self, intr, c2w):
+        if self.n == 0:
+            raise KeyboardInterrupt("killed")
+        self.n -= 1
+        return self.inner.render(intr, c2w)
+
+    def close(self):
+        pass
+
+
+def test_killed_and_resumed_render_gives_the_same_files(tiny_scene_dir, tmp_path):
+    from viewseg.render import make_renderer
+
+    cfg = RenderConfig(label_set="nyu40", **SMALL)
+    whole = render_scene(tiny_scene_dir, tmp_path / "whole", cfg, progress=False)
+    with make_renderer("pyrender") as inner:
+        with pytest.raises(KeyboardInterrupt):
+            render_scene(tiny_scene_dir, tmp_path / "resumed", cfg, renderer=DyingRenderer(inner, 4), progress=False)
+    state = json.loads((tmp_path / "resumed" / "manifest.json").read_text())["state"]
+    assert state == "rendering" and len(list((tmp_path / "resumed" / "rgb").iterdir())) == 4
+    again = render_scene(tiny_scene_dir, tmp_path / "resumed", cfg, progress=False)
+    assert again.rendered == 6 and whole.rendered == 10
+    assert tree_hashes(tmp_path / "resumed") == tree_hashes(tmp_path / "whole")
+    assert render_scene(tiny_scene_dir, tmp_path / "resumed", cfg, progress=False).rendered == 0  # complete: skip
+
+
+def test_other_settings_in_the_same_folder_are_refused(tiny_scene_dir, rendered):
+    out, cfg, _ = rendered
+    with pytest.raises(DatasetError, match="other settings"):
+        render_scene(tiny_scene_dir, out, RenderConfig(label_set="nyu40", **SMALL), progress=False)
+
+
+def test_bad_input_leaves_nothing_behind(tiny_scene_dir, tmp_path):
+    (tmp_path / "empty_scene").mkdir()
+    with pytest.raises(SceneFormatError, match="empty_scene"):
+        render_scene(tmp_path / "empty_scene", tmp_path / "o1", RenderConfig(**SMALL), progress=False)
+    with pytest.raises(ValueError, match="nyu99"):
+        render_scene(tiny_scene_dir, tmp_path / "o2", RenderConfig(label_set="nyu99", **SMALL), progress=False)
+    too_high = RenderConfig(width=96, height=72, circle=CircleConfig(num_views=10, height=20.0))
+    with pytest.raises(ValueError, match="no free point"):
+        render_scene(tiny_scene_dir, tmp_path / "o3", too_high, progress=False)
+    assert not any((tmp_path / f"o{i}").exists() for i in (1, 2, 3))
+
+
+def test_cli_help_and_sharded_parallel_run(tiny_scenes_dir, tmp_path, capsys):
+    with pytest.raises(SystemExit) as e:
+        render_main(["--help"])
+    assert e.value.code == 0
+    assert "--shard" in capsys.readouterr().out
+    args = ["--out", str(tmp_path / "ds"), "--width", "64", "--height", "48", "--views", "8", "--workers", "2"]
+    assert render_main([str(tiny_scenes_dir), *args, "--shard", "1/2"]) == 0
+    names = sorted(p.name for p in tiny_scenes_dir.iterdir() if p.is_dir())
+    assert sorted(p.name for p in (tmp_path / "ds").iterdir() if p.is_dir()) == [names[1]]
+    assert render_main([str(tiny_scenes_dir), *args]) == 0  # the other shard; the done one is skipped
+    assert sorted(p.name for p in (tmp_path / "ds").iterdir() if p.is_dir()) == names
+    with pytest.raises(SystemExit, match="not a scene folder"):
+        render_main([str(tmp_path / "nothing"), "--out", str(tmp_path / "x")])
