@@ -39,8 +39,11 @@ test: install
 	$(BIN)/python -m pytest -q
 
 demo: install
-	$(BIN)/viewseg-synth --out $(DEMO_OUT)/scenes --num-scenes 4 --seed 0
-	@echo "demo outputs in $(DEMO_OUT)/ (scene previews: $(DEMO_OUT)/scenes/*/preview.png)"
+	$(BIN)/viewseg-synth --out $(DEMO_OUT)/scenes --num-scenes 6 --seed 0
+	$(BIN)/viewseg-render $(DEMO_OUT)/scenes --out $(DEMO_OUT)/dataset --width 320 --height 240 --views 40 --workers 2
+	@echo "demo outputs in $(DEMO_OUT)/:"
+	@echo "  scenes/synth_*/preview.png         each generated room (top-down cutaway and a corner view)"
+	@echo "  dataset/synth_*/contact_sheet.png  rendered views: RGB | semantic classes | depth"
 
 clean-demo:
 	rm -rf $(DEMO_OUT)

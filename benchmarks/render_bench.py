@@ -23,14 +23,19 @@ import time
 import numpy as np
 
 
+def face_codes(num_triangles: int) -> np.ndarray:
+    """(T,) uint32 random unique non-zero 24-bit colour codes, one per triangle (fixed seed)."""
+    return (np.random.default_rng(0).permutation(2**24 - 1)[:num_triangles] + 1).astype(np.uint32)
+
+
 def pyrender_scene(rmesh, face_id_colours: bool):
     import pyrender
     import trimesh
 
-    if face_id_colours:  # every triangle its own 3 vertices, coloured by (triangle index + 1) in 24 bits
+    if face_id_colours:  # every triangle its own 3 vertices, coloured by a random unique 24-bit code
         tris = rmesh.triangles
         v = rmesh.vertices[tris.reshape(-1)]
-        code = np.arange(1, len(tris) + 1, dtype=np.uint32)
+        code = face_codes(len(tris))
         rgb = np.stack([(code >> 16) & 255, (code >> 8) & 255, code & 255], -1).astype(np.uint8)
         colours = np.repeat(rgb, 3, axis=0)
         faces = np.arange(len(v)).reshape(-1, 3)
@@ -38,7 +43,7 @@ def pyrender_scene(rmesh, face_id_colours: bool):
         v, faces, colours = rmesh.vertices, rmesh.triangles, rmesh.colors
     tm = trimesh.Trimesh(v, faces, vertex_colors=np.concatenate([colours, np.full((len(v), 1), 255, np.uint8)], 1),
                          process=False)
-    mesh = pyrender.Mesh.from_trimesh(tm, smooth=not face_id_colours)
+    mesh = pyrender.Mesh.from_trimesh(tm, smooth=True)  # ids: each triangle owns its 3 equal-coloured vertices
     for prim in mesh.primitives:
         prim.material.doubleSided = True  # rooms are seen from inside
     scene = pyrender.Scene(bg_color=[0, 0, 0, 0], ambient_light=[1, 1, 1])
@@ -113,14 +118,17 @@ def main() -> None:
         inst = np.zeros(tri.shape, np.int64)
         ok = (tri >= 0) & (tri < rmesh.num_triangles)
         inst[ok] = rmesh.tri_instance[tri[ok]]
-        invalid = (tri >= rmesh.num_triangles) | (tri < -1)
+        invalid = (tri < -1) | (tri >= rmesh.num_triangles)
         return (inst == ref_inst).mean(), invalid.mean()
 
     ours_tri = np.stack([v.triangle for v in ours])
     agree_ours, invalid_ours = label_stats(ours_tri)
-    codes = np.stack([(o[0][..., 0].astype(np.int64) << 16) | (o[0][..., 1].astype(np.int64) << 8) | o[0][..., 2]
-                      for o in flat_ids]) - 1  # (V, H, W)
-    agree_ids, invalid_ids = label_stats(codes)
+    code_to_tri = np.full(2**24, -2, np.int64)  # -2: a colour that no face has
+    code_to_tri[0] = -1  # background
+    code_to_tri[face_codes(rmesh.num_triangles)] = np.arange(rmesh.num_triangles)
+    colours = np.stack([(o[0][..., 0].astype(np.int64) << 16) | (o[0][..., 1].astype(np.int64) << 8) | o[0][..., 2]
+                        for o in flat_ids])  # (V, H, W)
+    agree_ids, invalid_ids = label_stats(code_to_tri[colours])
 
     def depth_stats(depth):
         both = (depth > 0) & (ref_depth > 0)
