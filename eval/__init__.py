@@ -1,0 +1,78 @@
+"""Evaluation of novel-view predictions: semantic and depth metrics, and the noisy-camera perturbation.
+
+- :mod:`.metrics`: :class:`SemanticConfusion` accumulates ``conf[pred, gt]`` over a dataset and computes
+  :class:`SemanticMetrics` (mIoU, fwIoU, mACC, pACC exactly as detectron2's current SemSegEvaluator, plus
+  ViewSeg's IoU^T / IoU^S); :class:`DepthAccumulator` pools depth errors over every valid pixel and computes
+  :class:`DepthMetrics` (L1, Rel, delta < 1.25^k, each also on things and stuff); :func:`markdown_table` prints
+  results in the paper's column order.
+- :mod:`.noise`: :class:`CameraNoise` and :func:`perturb_sources` / :func:`perturb_batch`, the paper's noisy
+  source cameras (rotation about each camera's own X, Y, Z axes, deterministic per seed and key, numpy or torch).
+
+Typical use::
+
+    from viewseg import eval as ve
+    from viewseg.labelmaps import get_label_set
+
+    ls = get_label_set("nyu37")
+    sem, depth = ve.SemanticConfusion(ls.num_classes), ve.DepthAccumulator()
+    for i, (src_c2w, gt_sem, gt_depth) in enumerate(pairs):
+        src_c2w = ve.perturb_sources(src_c2w, ve.CameraNoise(rotation_deg=10.0), key=i)  # noisy runs only
+        sem_logits, pred_depth = predict(i, src_c2w)              # target camera stays exact
+        sem.update(sem_logits.argmax(0), gt_sem)                   # (H, W) ids, 255 = ignore
+        depth.update(pred_depth, gt_depth, gt_sem, stuff_ids=ls.stuff_ids)
+    print(ve.markdown_table({"ours": (sem.compute(ls.stuff_ids, ls.class_names), depth.compute())}))
+"""
+
+from .metrics import (
+    DELTA_NOTE,
+    DEPTH_COLUMNS,
+    DEPTH_COLUMNS_COMPACT,
+    DEPTH_EPS,
+    PACC_MACC_NOTE,
+    SEMANTIC_COLUMNS,
+    DepthAccumulator,
+    DepthMetrics,
+    SemanticConfusion,
+    SemanticMetrics,
+    markdown_header,
+    markdown_row,
+    markdown_table,
+)
+from .noise import (
+    CameraNoise,
+    CameraPerturbation,
+    draw_angles,
+    draw_noise,
+    max_rotation_deg,
+    noise_rng,
+    perturb_batch,
+    perturb_sources,
+    xyz_angles,
+    xyz_rotation,
+)
+
+__all__ = [
+    "DELTA_NOTE",
+    "DEPTH_COLUMNS",
+    "DEPTH_COLUMNS_COMPACT",
+    "DEPTH_EPS",
+    "PACC_MACC_NOTE",
+    "SEMANTIC_COLUMNS",
+    "CameraNoise",
+    "CameraPerturbation",
+    "DepthAccumulator",
+    "DepthMetrics",
+    "SemanticConfusion",
+    "SemanticMetrics",
+    "draw_angles",
+    "draw_noise",
+    "markdown_header",
+    "markdown_row",
+    "markdown_table",
+    "max_rotation_deg",
+    "noise_rng",
+    "perturb_batch",
+    "perturb_sources",
+    "xyz_angles",
+    "xyz_rotation",
+]
