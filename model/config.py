@@ -1,0 +1,100 @@
+"""The model stage's one configuration: :class:`ModelConfig`.
+
+Every field is a plain ``str``/``int``/``float``/``bool``/``None`` so that
+``yaml.safe_dump(dataclasses.asdict(cfg))`` round-trips it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+#: Backbones of the DeepLabv3+ encoder that are supported (segmentation_models_pytorch encoder names).
+BACKBONES = ("resnet18", "resnet34", "resnet50")
+
+
+@dataclass
+class ModelConfig:
+    """ViewSeg: DeepLabv3+ encoder, PixelNeRF-style ResnetFC implicit function, NeRF volume rendering."""
+
+    backbone: str = "resnet34"
+    """DeepLabv3+ encoder backbone: ``resnet18``, ``resnet34`` or ``resnet50`` (the official model uses ResNet-50)."""
+
+    encoder_weights: str | None = None
+    """Backbone initialisation: ``None`` (random), ``"imagenet"`` (segmentation_models_pytorch's own download from the
+    Hugging Face Hub; fails with an error naming the backbone when offline), or a local file path to a torchvision-style
+    ResNet state dict or an smp encoder state dict (``torch.save``-d, loaded with ``weights_only=True``, or
+    ``.safetensors``). Keys may carry an ``encoder.`` prefix; ``fc.*`` keys are ignored."""
+
+    num_classes: int = 41
+    """K, the number of semantic classes (logits per ray). 41 = NYU-40 + "unlabelled"."""
+
+    feature_dim: int = 256
+    """C, channels of the encoder's stride-4 feature map (DeepLabv3+ decoder channels; the paper's 256)."""
+
+    hidden: int = 128
+    """Width of every residual block of the implicit function (paper supplementary: 128)."""
+
+    n_blocks: int = 5
+    """Depth of the implicit function in residual blocks along each path from input to output:
+    ``n_blocks - n_head_blocks`` trunk blocks (the first ``combine_layer`` of them per source view, any others after
+    the mean over views) followed by ``n_head_blocks`` blocks in each branch."""
+
+    combine_layer: int = 3
+    """Number of trunk blocks run separately per source view, each preceded by adding ``Linear(C -> hidden)`` of that
+    view's sampled feature; the views are averaged after block ``combine_layer - 1``."""
+
+    n_head_blocks: int = 2
+    """Residual blocks in each of the two branches after the trunk: colour + density, and semantics."""
+
+    num_freqs: int = 10
+    """Positional-encoding frequencies 2^0 .. 2^(num_freqs-1) (no pi factor, as the official code): the point
+    encoding has 3 * (2 * num_freqs + 1) channels ([sin, cos, x])."""
+
+    use_viewdirs: bool = True
+    """Append the raw unit viewing direction (in each source camera's frame) to the point encoding: +3 channels."""
+
+    n_coarse: int = 64
+    """Stratified samples per ray for the coarse pass."""
+
+    n_fine: int = 64
+    """Importance samples per ray for the fine pass, merged with the coarse ones (64 + 64 = 128 points evaluated);
+    0 disables the fine pass (``RenderResult.fine is None``)."""
+
+    near: float = 0.1
+    """Nearest sample, planar depth in metres (set globally for every scene, as the paper)."""
+
+    far: float = 20.0
+    """Farthest sample, planar depth in metres."""
+
+    separate_fine_mlp: bool = True
+    """Use a second implicit function for the fine pass (as the official code and NeRF); False shares one MLP."""
+
+    released_quirk: bool = False
+    """Reproduce the official code's indentation slip: each point gets ``lin_in(x) + sum_i lin_z[i](z)`` (averaged over
+    views), then only the LAST residual block of each branch; the trunk blocks and the other head blocks exist (so a
+    released checkpoint's tensors have somewhere to go) but are unused. False follows the paper."""
+
+    def __post_init__(self) -> None:
+        if self.backbone not in BACKBONES:
+            raise ValueError(f"backbone must be one of {BACKBONES}, got {self.backbone!r}")
+        for name in ("num_classes", "feature_dim", "hidden", "n_coarse"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.n_head_blocks < 1:
+            raise ValueError(f"n_head_blocks must be >= 1, got {self.n_head_blocks}")
+        if not 1 <= self.combine_layer <= self.n_blocks - self.n_head_blocks:
+            raise ValueError(
+                f"need 1 <= combine_layer <= n_blocks - n_head_blocks, got combine_layer={self.combine_layer}, "
+                f"n_blocks={self.n_blocks}, n_head_blocks={self.n_head_blocks}"
+            )
+        if self.n_fine < 0 or self.num_freqs < 0:
+            raise ValueError("n_fine and num_freqs must be >= 0")
+        if self.n_fine > 0 and self.n_coarse < 3:
+            raise ValueError(f"importance sampling needs n_coarse >= 3, got {self.n_coarse}")
+        if not 0.0 < self.near < self.far:
+            raise ValueError(f"need 0 < near < far, got near={self.near}, far={self.far}")
+
+    @property
+    def trunk_blocks(self) -> int:
+        """Blocks before the two branches (``n_blocks - n_head_blocks``)."""
+        return self.n_blocks - self.n_head_blocks

@@ -1,0 +1,113 @@
+"""The 2D semantic segmentation module: DeepLabv3+ (segmentation_models_pytorch) without its classifier.
+
+Each source RGB view (H, W divisible by 16) becomes a (C = 256, H/4, W/4) feature map: the output of the DeepLabv3+
+decoder, i.e. the penultimate layer of the segmentation network (paper Sec. 3.1). Input normalisation with the
+ImageNet mean/std happens here.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import torch
+from torch import nn
+
+#: ImageNet statistics (RGB, images in [0, 1]) used by every torchvision / smp backbone.
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
+#: H and W of the encoder input must be multiples of this (DeepLabv3+ encoder output stride).
+OUTPUT_STRIDE = 16
+
+#: The feature map's stride relative to the input image.
+FEATURE_STRIDE = 4
+
+
+class SegmentationEncoder(nn.Module):
+    """DeepLabv3+ on a ResNet backbone, returning the decoder's stride-4 feature map (segmentation head dropped)."""
+
+    def __init__(self, backbone: str, feature_dim: int, weights: str | None = None):
+        """
+        Args:
+            backbone: smp encoder name (``resnet18``, ``resnet34``, ``resnet50``).
+            feature_dim: C, the decoder's output channels.
+            weights: None, ``"imagenet"`` or a local state-dict file (see :class:`~viewseg.model.ModelConfig`).
+        """
+        super().__init__()
+        import segmentation_models_pytorch as smp  # 5 s import: only when a model is built
+
+        download = weights == "imagenet"
+        try:
+            net = smp.DeepLabV3Plus(
+                encoder_name=backbone,
+                encoder_weights="imagenet" if download else None,
+                decoder_channels=feature_dim,
+                classes=1,
+            )
+        except Exception as err:  # noqa: BLE001 - any download failure (offline, hub error) gets one clear message
+            if not download:
+                raise
+            raise RuntimeError(
+                f"could not download the ImageNet weights of backbone {backbone!r} through segmentation_models_pytorch "
+                f"(Hugging Face Hub repo smp-hub/{backbone}.imagenet): {type(err).__name__}: {err}. If this machine is "
+                f"offline, save a torchvision {backbone} state dict to a file and set encoder_weights to its path."
+            ) from err
+        self.backbone = backbone
+        self.encoder = net.encoder
+        self.decoder = net.decoder  # segmentation_head is dropped: we use the penultimate features
+        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
+        if weights is not None and not download:
+            load_backbone_weights(self.encoder, weights, backbone)
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        """(N, 3, H, W) RGB in [0, 1], H and W divisible by 16 -> (N, C, H/4, W/4) features."""
+        h, w = images.shape[-2:]
+        if h % OUTPUT_STRIDE or w % OUTPUT_STRIDE:
+            raise ValueError(
+                f"source image height and width must be divisible by {OUTPUT_STRIDE} (the DeepLabv3+ encoder's output "
+                f"stride), got {h}x{w} (H x W); resize or crop the source views, scaling the intrinsics to match"
+            )
+        if self.training and images.shape[0] < 2:
+            raise ValueError(
+                "encoding needs at least 2 images (B * V >= 2) in training mode: DeepLabv3+'s ASPP image-pooling "
+                "branch has a BatchNorm over a 1x1 map; use model.eval() for a single view"
+            )
+        x = (images - self.mean) / self.std
+        return self.decoder(self.encoder(x))  # smp >= 0.5: decoder takes the encoder's list of features
+
+
+def load_backbone_weights(encoder: nn.Module, path: str | os.PathLike, backbone: str) -> None:
+    """Load a local ResNet state dict into an smp ResNet encoder (strict: every backbone tensor must be present).
+
+    Accepts torchvision ``resnetXX().state_dict()`` files (``fc.*`` is ignored), smp encoder state dicts, and full
+    smp model state dicts (``encoder.`` prefix stripped; other prefixes ignored); ``.safetensors`` or ``torch.save``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"encoder_weights={str(path)!r} is neither None, 'imagenet' nor an existing file "
+            f"(expected a {backbone} state dict)"
+        )
+    if path.suffix == ".safetensors":
+        from safetensors.torch import load_file
+
+        state = load_file(str(path), device="cpu")
+    else:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    if not isinstance(state, dict):
+        raise ValueError(f"{path}: expected a state dict (a dict of tensors), got {type(state).__name__}")
+    if any(k.startswith("encoder.") for k in state):  # a whole smp model: keep its encoder
+        state = {k[len("encoder.") :]: v for k, v in state.items() if k.startswith("encoder.")}
+    state = {k: v for k, v in state.items() if not k.startswith("fc.")}
+    try:
+        result = nn.Module.load_state_dict(encoder, state, strict=False)
+    except RuntimeError as err:  # shape mismatch, e.g. a resnet50 file for a resnet18 backbone
+        raise ValueError(f"{path}: tensors do not fit backbone {backbone!r}: {err}") from err
+    if result.missing_keys or result.unexpected_keys:
+        raise ValueError(
+            f"{path}: not a {backbone} state dict: {len(result.missing_keys)} missing keys "
+            f"(e.g. {result.missing_keys[:3]}), {len(result.unexpected_keys)} unexpected keys "
+            f"(e.g. {result.unexpected_keys[:3]})"
+        )

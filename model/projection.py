@@ -1,0 +1,181 @@
+"""Rays from pixels, world -> source-camera transforms, projection and pixel-aligned feature sampling.
+
+Conventions are those of :mod:`viewseg.trajectories.camera`: ``c2w_opencv`` camera-to-world (x right, y down,
+z forward), pixel-corner image coordinates (pixel (i, j) centred at (u, v) = (j + 0.5, i + 0.5)), planar depth.
+
+Feature sampling: the stride-4 feature map covers exactly the encoder's (H, W) input, so a projection (u, v) at
+encoder-input resolution maps to ``grid_sample`` coordinates ``(2 u / W - 1, 2 v / H - 1)`` with
+``align_corners=False`` (:func:`sample_features` computes exactly that bilinear lookup, faster).
+
+Out of view: points behind a source camera (z <= 1e-6) or projecting outside [0, W] x [0, H] get an all-zero
+feature from that view (they are still encoded by the positional encoding, and the view still takes part in the
+mean over views, as in the official code). Inside the image, values within half a feature pixel of the border are
+clamped to the border (``padding_mode="border"``) instead of being blended with zeros, so "in view" and "out of
+view" are decided by the mask alone. :func:`project_to_grid` returns that mask.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+from viewseg.model.types import Rays
+
+#: Points at planar depth <= this in a source camera are "behind" it.
+MIN_DEPTH = 1e-6
+
+
+def rays_for_pixels(K: torch.Tensor, c2w_opencv: torch.Tensor, uv: torch.Tensor) -> Rays:
+    """Rays through pixel coordinates of a batch of cameras.
+
+    Args:
+        K: (B, 3, 3) intrinsics at the resolution of ``uv``.
+        c2w_opencv: (B, 4, 4) camera-to-world.
+        uv: (B, R, 2) pixel coordinates, pixel-corner convention (pixel centres at +0.5).
+    Returns:
+        Rays with origins (B, R, 3) = camera centres and dirs (B, R, 3) = ``R_c2w @ K^-1 [u, v, 1]``, whose
+        camera-frame z component is 1 (so ray parameter t is planar depth), as ``camera.pixel_rays``.
+    """
+    uv1 = torch.cat([uv, torch.ones_like(uv[..., :1])], dim=-1)  # (B, R, 3)
+    d_cam = uv1 @ torch.linalg.inv(K).transpose(-1, -2)  # (B, R, 3), z = 1 for K[2] = (0, 0, 1)
+    dirs = d_cam @ c2w_opencv[:, :3, :3].transpose(-1, -2)  # (B, R, 3) world
+    origins = c2w_opencv[:, None, :3, 3].expand_as(dirs)  # (B, R, 3)
+    return Rays(origins=origins, dirs=dirs)
+
+
+def world_to_camera(points: torch.Tensor, c2w_opencv: torch.Tensor) -> torch.Tensor:
+    """World points -> every source camera's frame.
+
+    Args:
+        points: (B, N, 3) world points, metres.
+        c2w_opencv: (B, V, 4, 4) source camera-to-world (rigid).
+    Returns:
+        (B, V, N, 3) points in each source camera's OpenCV frame (R^T (p - c)).
+    """
+    rot = c2w_opencv[..., :3, :3]  # (B, V, 3, 3)
+    centre = c2w_opencv[..., :3, 3]  # (B, V, 3)
+    return (points[:, None] - centre[:, :, None]) @ rot  # (B, V, N, 3)
+
+
+def rotate_to_camera(dirs: torch.Tensor, c2w_opencv: torch.Tensor) -> torch.Tensor:
+    """(B, N, 3) world directions -> (B, V, N, 3) in each source camera's frame (rotation only)."""
+    return dirs[:, None] @ c2w_opencv[..., :3, :3]  # (B, V, N, 3)
+
+
+def project_to_grid(
+    points_cam: torch.Tensor, K: torch.Tensor, image_size: tuple[int, int]
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Project camera-frame points and turn them into ``grid_sample`` coordinates.
+
+    Args:
+        points_cam: (B, V, N, 3) points in each source camera's frame.
+        K: (B, V, 3, 3) source intrinsics at the encoder-input resolution ``image_size``.
+        image_size: (H, W) of the encoder input, pixels.
+    Returns:
+        uv: (B, V, N, 2) pixel coordinates (pixel-corner convention; meaningless where not valid).
+        grid: (B, V, N, 2) normalised coordinates ``(2u/W - 1, 2v/H - 1)``; 0 where not valid.
+        valid: (B, V, N) bool, z > MIN_DEPTH and (u, v) inside [0, W] x [0, H].
+    """
+    height, width = image_size
+    z = points_cam[..., 2]  # (B, V, N)
+    in_front = z > MIN_DEPTH
+    safe_z = torch.where(in_front, z, torch.ones_like(z))
+    xy1 = points_cam / safe_z[..., None]  # (B, V, N, 3), z = 1 where in front
+    uv = (xy1 @ K.transpose(-1, -2))[..., :2]  # (B, V, N, 2)
+    u, v = uv[..., 0], uv[..., 1]
+    valid = in_front & (u >= 0) & (u <= width) & (v >= 0) & (v <= height)
+    scale = torch.tensor([2.0 / width, 2.0 / height], dtype=uv.dtype, device=uv.device)
+    grid = torch.where(valid[..., None], uv * scale - 1.0, torch.zeros_like(uv))  # (B, V, N, 2)
+    return uv, grid, valid
+
+
+def sample_features(
+    feature_maps: torch.Tensor, grid: torch.Tensor, valid: torch.Tensor, offset: torch.Tensor | None = None
+) -> torch.Tensor:
+    """Bilinear pixel-aligned features of all views at once, equal to ``grid_sample(feature_maps, grid,
+    mode="bilinear", padding_mode="border", align_corners=False)`` times ``valid`` (plus ``offset``).
+
+    Implemented as one ``embedding_bag`` over the 4 corner texels (several times faster than ``grid_sample`` on CPU,
+    forward and backward, and its output is already (N, C)-contiguous).
+
+    Args:
+        feature_maps: (B, V, C, h, w) per-view maps covering the encoder input.
+        grid: (B, V, N, 2) from :func:`project_to_grid`.
+        valid: (B, V, N) bool; invalid points get zeros (then ``offset``).
+        offset: optional (C,) added to every output, e.g. the bias of a linear layer already applied to the maps
+            (so an invalid point gets ``layer(0) = bias``); folded into the gather at no extra cost.
+    Returns:
+        (B, V, N, C) contiguous.
+    """
+    b, v, c, h, w = feature_maps.shape
+    n = grid.shape[2]
+    # continuous texel coordinates (texel j centred at normalised (2 j + 1) / w - 1), clamped as padding "border"
+    x = (((grid[..., 0] + 1.0) * w - 1.0) * 0.5).clamp(0, w - 1)  # (B, V, N)
+    y = (((grid[..., 1] + 1.0) * h - 1.0) * 0.5).clamp(0, h - 1)
+    x0 = x.floor().clamp(max=max(w - 2, 0))
+    y0 = y.floor().clamp(max=max(h - 2, 0))
+    ax, ay = x - x0, y - y0  # (B, V, N) in [0, 1]
+    dx, dy = min(1, w - 1), min(1, h - 1) * w  # neighbour offsets (0 for a 1-texel-wide map)
+    base = torch.arange(b * v, device=grid.device).view(b, v, 1) * (h * w)
+    i00 = base + y0.long() * w + x0.long()  # (B, V, N)
+    idx = torch.stack([i00, i00 + dx, i00 + dy, i00 + dy + dx], dim=-1)  # (B, V, N, 4)
+    wts = torch.stack([(1 - ax) * (1 - ay), ax * (1 - ay), (1 - ax) * ay, ax * ay], dim=-1)  # (B, V, N, 4)
+    table = feature_maps.permute(0, 1, 3, 4, 2).reshape(b * v * h * w, c)  # (B*V*h*w, C) texel rows
+    if offset is not None:
+        # inside: convex weights, so adding offset to every texel adds it once; outside: one extra row = offset
+        table = torch.cat([table + offset, offset[None]], dim=0)
+        outside = torch.tensor([b * v * h * w, 0, 0, 0], device=grid.device)
+        idx = torch.where(valid[..., None], idx, outside)
+        wts = torch.where(valid[..., None], wts, torch.tensor([1.0, 0.0, 0.0, 0.0], dtype=wts.dtype, device=wts.device))
+    else:
+        wts = wts * valid[..., None].to(wts.dtype)
+    out = F.embedding_bag(
+        idx.reshape(-1, 4), table, per_sample_weights=wts.reshape(-1, 4).to(table.dtype), mode="sum"
+    )  # (B*V*N, C)
+    return out.reshape(b, v, n, c)
+
+
+def sample_features_reference(
+    feature_maps: torch.Tensor,
+    points_world: torch.Tensor,
+    K: torch.Tensor,
+    c2w_opencv: torch.Tensor,
+    image_size: tuple[int, int],
+) -> torch.Tensor:
+    """Slow, obvious reference for projection + sampling: loops over batch and views, explicit bilinear weights.
+
+    Args:
+        feature_maps: (B, V, C, h, w); points_world: (B, N, 3); K: (B, V, 3, 3); c2w_opencv: (B, V, 4, 4).
+    Returns:
+        (B, V, N, C), zeros for points behind a camera or outside its image.
+    """
+    height, width = image_size
+    b_size, v_size, c, h, w = feature_maps.shape
+    out = feature_maps.new_zeros(b_size, v_size, points_world.shape[1], c)
+    for b in range(b_size):
+        for v in range(v_size):
+            w2c = torch.linalg.inv(c2w_opencv[b, v])
+            p = points_world[b] @ w2c[:3, :3].T + w2c[:3, 3]  # (N, 3)
+            z = p[:, 2]
+            zs = torch.where(z.abs() < 1e-12, torch.full_like(z, 1e-12), z)  # no 0/0 behind the camera
+            u = K[b, v, 0, 0] * p[:, 0] / zs + K[b, v, 0, 1] * p[:, 1] / zs + K[b, v, 0, 2]
+            vv = K[b, v, 1, 1] * p[:, 1] / zs + K[b, v, 1, 2]
+            ok = (z > MIN_DEPTH) & (u >= 0) & (u <= width) & (vv >= 0) & (vv <= height)
+            # continuous feature-pixel coordinates: feature pixel j is centred at image u = (j + 0.5) * W / w
+            fx = (u * w / width - 0.5).clamp(0, w - 1)
+            fy = (vv * h / height - 0.5).clamp(0, h - 1)
+            x0 = fx.floor().long().clamp(max=w - 1)
+            y0 = fy.floor().long().clamp(max=h - 1)
+            x1 = (x0 + 1).clamp(max=w - 1)
+            y1 = (y0 + 1).clamp(max=h - 1)
+            ax = (fx - x0)[:, None]
+            ay = (fy - y0)[:, None]
+            fmap = feature_maps[b, v]  # (C, h, w)
+            val = (
+                fmap[:, y0, x0].T * (1 - ax) * (1 - ay)
+                + fmap[:, y0, x1].T * ax * (1 - ay)
+                + fmap[:, y1, x0].T * (1 - ax) * ay
+                + fmap[:, y1, x1].T * ax * ay
+            )  # (N, C)
+            out[b, v] = torch.where(ok[:, None], val, torch.zeros_like(val))
+    return out

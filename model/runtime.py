@@ -1,0 +1,35 @@
+"""Process-level tuning for running the model on a CPU (opt-in: call it from an entry point, never at import).
+
+The implicit function allocates many (points x 128) float tensors per step (about 130 MB each at the paper's
+sizes). glibc serves every block above its mmap threshold with a fresh ``mmap`` and unmaps it on free, so each
+allocation page-faults its memory in again: measured here, 1.5 M page faults (6 GB) per fine-pass MLP forward +
+backward, about 40% of its time. Raising the mmap and trim thresholds keeps freed blocks in the heap for reuse.
+The cost is a resident set that stays at the step's peak instead of shrinking between steps.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import sys
+
+#: glibc ``mallopt`` parameter numbers (malloc.h).
+_M_TRIM_THRESHOLD = -1
+_M_MMAP_THRESHOLD = -3
+
+
+def tune_cpu_allocator(keep_bytes: int = 1 << 30) -> bool:
+    """Let glibc malloc keep and reuse freed blocks up to ``keep_bytes`` (process-wide; GPU memory is unaffected).
+
+    Returns True when applied, False where it does not apply (not Linux/glibc).
+    """
+    if not sys.platform.startswith("linux"):
+        return False
+    name = ctypes.util.find_library("c") or "libc.so.6"
+    try:
+        libc = ctypes.CDLL(name)
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):  # musl or another libc without mallopt
+        return False
+    keep = int(min(keep_bytes, 2**31 - 1))
+    return mallopt(_M_MMAP_THRESHOLD, keep) == 1 and mallopt(_M_TRIM_THRESHOLD, keep) == 1

@@ -1,0 +1,301 @@
+"""ViewSeg: encode source views once, query the implicit function along rays of any camera, volume render.
+
+The module is stateless: poses and features go in as arguments on every call (no ``encode()`` that stores state).
+Hot path: all batch elements, source views, rays and samples go through single tensor operations (one bilinear
+gather for all views, one MLP call per pass); the only Python loops are over the two passes and the residual
+blocks. ``*_reference`` methods and functions are the slow, obvious versions the tests compare against.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from viewseg.model.config import ModelConfig
+from viewseg.model.encoder import FEATURE_STRIDE, SegmentationEncoder
+from viewseg.model.encoding import encoding_dim, point_encoding
+from viewseg.model.mlp import ResnetFC
+from viewseg.model.projection import (
+    project_to_grid,
+    rays_for_pixels,
+    rotate_to_camera,
+    sample_features,
+    sample_features_reference,
+    world_to_camera,
+)
+from viewseg.model.rendering import volume_render
+from viewseg.model.sampling import importance_samples, stratified_samples
+from viewseg.model.types import ImageResult, PointOutputs, RayOutputs, Rays, RenderResult, SourceFeatures
+
+#: Per pass (False = coarse, True = fine): lin_z-projected feature maps (B, V, L, h, w) and their bias (L,).
+_LatentMaps = dict[bool, tuple[torch.Tensor, torch.Tensor]]
+
+
+class ViewSeg(nn.Module):
+    """The ViewSeg model (Qian et al., CVPR 2022): DeepLabv3+ features -> semantic radiance field -> rendering."""
+
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        self.cfg = cfg
+        self.encoder = SegmentationEncoder(cfg.backbone, cfg.feature_dim, cfg.encoder_weights)
+        self.mlp_coarse = self._make_mlp()
+        self.mlp_fine = self._make_mlp() if cfg.n_fine > 0 and cfg.separate_fine_mlp else None
+
+    def _make_mlp(self) -> ResnetFC:
+        cfg = self.cfg
+        return ResnetFC(
+            d_in=encoding_dim(cfg.num_freqs, cfg.use_viewdirs),
+            d_latent=cfg.feature_dim,
+            hidden=cfg.hidden,
+            num_classes=cfg.num_classes,
+            trunk_blocks=cfg.trunk_blocks,
+            combine_layer=cfg.combine_layer,
+            n_head_blocks=cfg.n_head_blocks,
+            released_quirk=cfg.released_quirk,
+        )
+
+    def mlp(self, fine: bool) -> ResnetFC:
+        """The implicit function of the coarse (False) or fine (True) pass."""
+        return self.mlp_fine if fine and self.mlp_fine is not None else self.mlp_coarse
+
+    # ----------------------------------------------------------------------------------------------- encoding
+    def encode(self, src_rgb: torch.Tensor) -> SourceFeatures:
+        """(B, V, 3, H, W) RGB in [0, 1], H and W divisible by 16 -> features (B, V, C, H/4, W/4).
+
+        Raises ValueError for other image sizes.
+        """
+        if src_rgb.ndim != 5 or src_rgb.shape[2] != 3:
+            raise ValueError(f"src_rgb must be (B, V, 3, H, W), got {tuple(src_rgb.shape)}")
+        b, v, _, h, w = src_rgb.shape
+        feats = self.encoder(src_rgb.reshape(b * v, 3, h, w))  # (B*V, C, H/4, W/4)
+        if feats.shape[-2:] != (h // FEATURE_STRIDE, w // FEATURE_STRIDE):
+            raise RuntimeError(f"encoder returned {tuple(feats.shape)} for {h}x{w} inputs, expected stride 4")
+        return SourceFeatures(features=feats.reshape(b, v, *feats.shape[1:]), image_size=(h, w))  # (B, V, C, h, w)
+
+    # ------------------------------------------------------------------------------------------ point queries
+    def _latent_map(self, feats: SourceFeatures, fine: bool) -> tuple[torch.Tensor, torch.Tensor]:
+        """Apply a pass's stacked lin_z to the feature maps (see :mod:`viewseg.model.mlp`): (B, V, L, h, w), (L,)."""
+        weight, bias = self.mlp(fine).latent_projection()  # (L, C), (L,)
+        return torch.einsum("lc,bvchw->bvlhw", weight, feats.features), bias
+
+    def _latent_maps(self, feats: SourceFeatures) -> _LatentMaps:
+        """Both passes' projected maps, computed once per encoding (render_image reuses them over chunks)."""
+        return {fine: self._latent_map(feats, fine) for fine in ((False, True) if self.cfg.n_fine > 0 else (False,))}
+
+    def _encode_points(
+        self, points_cam: torch.Tensor, viewdirs: torch.Tensor, src_c2w: torch.Tensor, n_samples: int
+    ) -> torch.Tensor:
+        """(B, V, R*S, 3) camera-frame points, (B, R, 3) unit world view dirs -> (B, V, R*S, d_in)."""
+        if not self.cfg.use_viewdirs:
+            return point_encoding(points_cam, None, self.cfg.num_freqs)
+        b, v, n, _ = points_cam.shape
+        d_cam = rotate_to_camera(viewdirs, src_c2w)  # (B, V, R, 3)
+        d_cam = d_cam[:, :, :, None].expand(-1, -1, -1, n_samples, -1).reshape(b, v, n, 3)  # (B, V, R*S, 3)
+        return point_encoding(points_cam, d_cam, self.cfg.num_freqs)
+
+    def _query(
+        self,
+        fine: bool,
+        latent: tuple[torch.Tensor, torch.Tensor],
+        feats: SourceFeatures,
+        src_K: torch.Tensor,
+        src_c2w: torch.Tensor,
+        points: torch.Tensor,
+        viewdirs: torch.Tensor,
+    ) -> PointOutputs:
+        b, r, s, _ = points.shape
+        points_cam = world_to_camera(points.reshape(b, r * s, 3), src_c2w)  # (B, V, R*S, 3)
+        _, grid, valid = project_to_grid(points_cam, src_K, feats.image_size)  # (B, V, R*S, 2), (B, V, R*S)
+        maps, bias = latent
+        z_terms = sample_features(maps, grid, valid, offset=bias)  # (B, V, R*S, L): lin_z terms incl. bias
+        x = self._encode_points(points_cam, viewdirs, src_c2w, s)  # (B, V, R*S, d_in)
+        rgb, sigma, logits = self.mlp(fine)(x, z_terms)  # (B, R*S, 3), (B, R*S), (B, R*S, K)
+        return PointOutputs(rgb.reshape(b, r, s, 3), sigma.reshape(b, r, s), logits.reshape(b, r, s, -1))
+
+    def query_points(
+        self,
+        feats: SourceFeatures,
+        src_K: torch.Tensor,
+        src_c2w: torch.Tensor,
+        points: torch.Tensor,
+        viewdirs: torch.Tensor,
+        fine: bool = False,
+    ) -> PointOutputs:
+        """The implicit function at world points (fast path).
+
+        Args:
+            feats: from :meth:`encode`; src_K (B, V, 3, 3) at the encoder-input resolution; src_c2w (B, V, 4, 4).
+            points: (B, R, S, 3) world points; viewdirs: (B, R, 3) unit world viewing direction of each ray.
+            fine: use the fine pass's implicit function.
+        """
+        return self._query(fine, self._latent_map(feats, fine), feats, src_K, src_c2w, points, viewdirs)
+
+    def query_points_reference(
+        self,
+        feats: SourceFeatures,
+        src_K: torch.Tensor,
+        src_c2w: torch.Tensor,
+        points: torch.Tensor,
+        viewdirs: torch.Tensor,
+        fine: bool = False,
+    ) -> PointOutputs:
+        """Slow reference of :meth:`query_points`: per-view loops with explicit inverses and bilinear weights, lin_z
+        applied to the sampled 256-d features directly (no projected maps)."""
+        b, r, s, _ = points.shape
+        v = src_c2w.shape[1]
+        pts = points.reshape(b, r * s, 3)
+        z = sample_features_reference(feats.features, pts, src_K, src_c2w, feats.image_size)  # (B, V, R*S, C)
+        enc = []
+        for j in range(v):
+            w2c = torch.linalg.inv(src_c2w[:, j])  # (B, 4, 4)
+            p_cam = torch.einsum("bij,bnj->bni", w2c[:, :3, :3], pts) + w2c[:, None, :3, 3]  # (B, R*S, 3)
+            d_cam = None
+            if self.cfg.use_viewdirs:
+                d_cam = torch.einsum("bij,brj->bri", w2c[:, :3, :3], viewdirs)  # (B, R, 3)
+                d_cam = d_cam[:, :, None].expand(-1, -1, s, -1).reshape(b, r * s, 3)
+            enc.append(point_encoding(p_cam, d_cam, self.cfg.num_freqs))
+        x = torch.stack(enc, dim=1)  # (B, V, R*S, d_in)
+        mlp = self.mlp(fine)
+        rgb, sigma, logits = mlp(x, mlp.latent_terms(z))
+        return PointOutputs(rgb.reshape(b, r, s, 3), sigma.reshape(b, r, s), logits.reshape(b, r, s, -1))
+
+    # ---------------------------------------------------------------------------------------------- rendering
+    def _render_pass(
+        self,
+        fine: bool,
+        latent: tuple[torch.Tensor, torch.Tensor],
+        feats: SourceFeatures,
+        src_K: torch.Tensor,
+        src_c2w: torch.Tensor,
+        rays: Rays,
+        t_vals: torch.Tensor,
+    ) -> RayOutputs:
+        ray_norm = rays.dirs.norm(dim=-1)  # (B, R)
+        viewdirs = rays.dirs / ray_norm[..., None]  # (B, R, 3) unit
+        points = rays.origins[:, :, None] + t_vals[..., None] * rays.dirs[:, :, None]  # (B, R, S, 3)
+        out = self._query(fine, latent, feats, src_K, src_c2w, points, viewdirs)
+        return volume_render(out.sigma, out.rgb, out.semantic_logits, t_vals, ray_norm)
+
+    def _render(
+        self,
+        feats: SourceFeatures,
+        latents: _LatentMaps,
+        src_K: torch.Tensor,
+        src_c2w: torch.Tensor,
+        rays: Rays,
+        perturb: bool,
+    ) -> RenderResult:
+        cfg = self.cfg
+        shape = (rays.batch_size, rays.num_rays)
+        t_coarse = stratified_samples(
+            cfg.near, cfg.far, cfg.n_coarse, shape, perturb, rays.dirs.device, rays.dirs.dtype
+        )  # (B, R, n_coarse)
+        coarse = self._render_pass(False, latents[False], feats, src_K, src_c2w, rays, t_coarse)
+        fine = None
+        if cfg.n_fine > 0:
+            t_fine = importance_samples(t_coarse, coarse.weights, cfg.n_fine, perturb)  # (B, R, n_coarse + n_fine)
+            fine = self._render_pass(True, latents[True], feats, src_K, src_c2w, rays, t_fine)
+        return RenderResult(coarse=coarse, fine=fine)
+
+    def render_rays(
+        self,
+        feats: SourceFeatures,
+        src_K: torch.Tensor,
+        src_c2w: torch.Tensor,
+        rays: Rays,
+        perturb: bool,
+    ) -> RenderResult:
+        """Coarse (stratified) and fine (importance-sampled) passes over rays of any camera(s).
+
+        Args:
+            feats: :meth:`encode` of the B x V source views.
+            src_K: (B, V, 3, 3) source intrinsics at the encoder-input resolution ``feats.image_size``.
+            src_c2w: (B, V, 4, 4) source ``c2w_opencv``.
+            rays: (B, R) rays, e.g. from :func:`rays_for_pixels`; target and source-view rays may be concatenated.
+            perturb: stratified jitter and random importance samples (training); False is deterministic.
+        """
+        _check_sources(feats, src_K, src_c2w, rays)
+        return self._render(feats, self._latent_maps(feats), src_K, src_c2w, rays, perturb)
+
+    def forward(
+        self,
+        src_rgb: torch.Tensor,
+        src_K: torch.Tensor,
+        src_c2w: torch.Tensor,
+        rays: Rays,
+        perturb: bool = True,
+    ) -> RenderResult:
+        """``render_rays(encode(src_rgb), src_K, src_c2w, rays, perturb)``; src_rgb (B, V, 3, H, W) in [0, 1]."""
+        return self.render_rays(self.encode(src_rgb), src_K, src_c2w, rays, perturb)
+
+
+def _check_sources(feats: SourceFeatures, src_K: torch.Tensor, src_c2w: torch.Tensor, rays: Rays) -> None:
+    b, v = feats.features.shape[:2]
+    if src_K.shape != (b, v, 3, 3) or src_c2w.shape != (b, v, 4, 4):
+        raise ValueError(
+            f"features are for B={b}, V={v} source views: need src_K (B, V, 3, 3) and src_c2w (B, V, 4, 4), got "
+            f"{tuple(src_K.shape)} and {tuple(src_c2w.shape)}"
+        )
+    if rays.batch_size != b:
+        raise ValueError(f"rays have batch size {rays.batch_size}, source features {b}")
+
+
+def pixel_grid(height: int, width: int, device: torch.device | str | None = None) -> torch.Tensor:
+    """(H * W, 2) pixel-centre coordinates (u, v) = (j + 0.5, i + 0.5), row-major (row i, column j)."""
+    v, u = torch.meshgrid(
+        torch.arange(height, device=device, dtype=torch.float32) + 0.5,
+        torch.arange(width, device=device, dtype=torch.float32) + 0.5,
+        indexing="ij",
+    )
+    return torch.stack([u, v], dim=-1).reshape(-1, 2)
+
+
+def render_image(
+    model: ViewSeg,
+    src_rgb: torch.Tensor,
+    src_K: torch.Tensor,
+    src_c2w: torch.Tensor,
+    K_t: torch.Tensor,
+    c2w_t: torch.Tensor,
+    height: int,
+    width: int,
+    chunk: int = 4096,
+) -> ImageResult:
+    """Render a whole target view with bounded memory: encode once, then ``chunk`` rays at a time.
+
+    The model is run in eval mode (BatchNorm statistics, no dropout) without perturbation and under ``no_grad``;
+    its previous train/eval mode is restored afterwards.
+
+    Args:
+        src_rgb: (V, 3, H_s, W_s) source views in [0, 1]; src_K: (V, 3, 3) at (H_s, W_s); src_c2w: (V, 4, 4).
+        K_t: (3, 3) target intrinsics at (height, width), which may differ from the source resolution.
+        c2w_t: (4, 4) target ``c2w_opencv``.
+    """
+    if chunk < 1:
+        raise ValueError(f"chunk must be >= 1, got {chunk}")
+    device = next(model.parameters()).device
+    was_training = model.training
+    model.eval()
+    try:
+        with torch.no_grad():
+            feats = model.encode(src_rgb[None].to(device))
+            dtype = feats.features.dtype
+            src_K_b, src_c2w_b = src_K[None].to(device, dtype), src_c2w[None].to(device, dtype)  # (1, V, 3|4, 3|4)
+            uv = pixel_grid(height, width, device)[None]  # (1, H*W, 2)
+            rays = rays_for_pixels(K_t[None].to(device, dtype), c2w_t[None].to(device, dtype), uv.to(dtype))
+            _check_sources(feats, src_K_b, src_c2w_b, rays)
+            latents = model._latent_maps(feats)
+            parts = []
+            for start in range(0, height * width, chunk):
+                res = model._render(feats, latents, src_K_b, src_c2w_b, rays.slice(start, start + chunk), False)
+                parts.append(res.final)
+    finally:
+        model.train(was_training)
+    logits = torch.cat([p.semantic_logits[0] for p in parts]).reshape(height, width, -1)  # (H, W, K)
+    return ImageResult(
+        semantic=logits.argmax(dim=-1),
+        semantic_logits=logits,
+        depth=torch.cat([p.depth[0] for p in parts]).reshape(height, width),
+        rgb=torch.cat([p.rgb[0] for p in parts]).reshape(height, width, 3),
+        acc=torch.cat([p.acc[0] for p in parts]).reshape(height, width),
+    )

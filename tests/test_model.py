@@ -1,0 +1,515 @@
+"""The model stage: projection, sampling, rendering, the implicit function and the whole ViewSeg model.
+
+Tiny inputs only (resnet18, 64x48 sources, a few rays and samples): the file runs in seconds on a CPU.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+import yaml
+
+from viewseg.model import (
+    ModelConfig,
+    PointOutputs,
+    Rays,
+    ResidualBlock,
+    ViewSeg,
+    encoding_dim,
+    importance_samples,
+    positional_encoding,
+    project_to_grid,
+    rays_for_pixels,
+    render_image,
+    sample_features,
+    sample_features_reference,
+    stratified_samples,
+    volume_render,
+    volume_render_reference,
+    world_to_camera,
+)
+from viewseg.trajectories.camera import Intrinsics, look_at_opencv, pixel_rays, project_points
+
+SRC = Intrinsics.from_hfov(64, 48, 60.0)  # source views: 64x48 (divisible by 16)
+
+
+def tiny_config(**overrides) -> ModelConfig:
+    base = dict(backbone="resnet18", num_classes=5, n_coarse=16, n_fine=16, near=0.1, far=8.0)
+    base.update(overrides)
+    return ModelConfig(**base)
+
+
+def t32(a) -> torch.Tensor:
+    return torch.as_tensor(np.asarray(a), dtype=torch.float32)
+
+
+def source_rig(num_views: int = 2, dtype=torch.float32):
+    """Source cameras on a small arc, all looking at a point 3 m ahead: (V, 3, 3) K, (V, 4, 4) c2w_opencv."""
+    poses = [look_at_opencv((0.4 * v, -0.3 * v, 1.5), (0.2, 3.0, 1.2)) for v in range(num_views)]
+    return torch.tensor(np.stack([SRC.K] * num_views), dtype=dtype), torch.tensor(np.stack(poses), dtype=dtype)
+
+
+def randomise_blocks(model: torch.nn.Module, std: float = 0.1) -> None:
+    """fc_1 starts at zero (identity blocks): give it weights so that every block matters in a test. Also make the
+    densities positive: with relu densities a random init can be negative at every point of a few test rays, and
+    then nothing gets a gradient."""
+    for mod in model.modules():
+        if isinstance(mod, ResidualBlock):
+            torch.nn.init.normal_(mod.fc_1.weight, std=std)
+    with torch.no_grad():
+        for mlp in (model.mlp_coarse, model.mlp_fine):
+            if mlp is not None:
+                mlp.rgb_out.weight[3].abs_()  # sigma = |w| . relu(h) + b > 0
+                mlp.rgb_out.bias[3] = 0.1
+
+
+@pytest.fixture(scope="module")
+def tiny_model():
+    torch.manual_seed(0)
+    model = ViewSeg(tiny_config())
+    randomise_blocks(model)
+    return model.eval()
+
+
+# ----------------------------------------------------------------------------------------------------- config
+
+
+def test_config_round_trips_through_yaml_and_validates():
+    cfg = tiny_config(released_quirk=True)
+    assert ModelConfig(**yaml.safe_load(yaml.safe_dump(dataclasses.asdict(cfg)))) == cfg
+    defaults = ModelConfig()
+    assert (defaults.hidden, defaults.n_blocks, defaults.combine_layer, defaults.n_head_blocks) == (128, 5, 3, 2)
+    assert (defaults.n_coarse, defaults.n_fine, defaults.near, defaults.far) == (64, 64, 0.1, 20.0)
+    with pytest.raises(ValueError, match="backbone"):
+        ModelConfig(backbone="vgg16")
+    with pytest.raises(ValueError, match="combine_layer"):
+        ModelConfig(combine_layer=4)  # 5 blocks - 2 head blocks = 3 trunk blocks
+    with pytest.raises(ValueError, match="near"):
+        ModelConfig(near=5.0, far=1.0)
+
+
+# ------------------------------------------------------------------------------------------ positional encoding
+
+
+def test_positional_encoding_layout_and_input_size():
+    assert encoding_dim(10, True) == 66 and encoding_dim(10, False) == 63
+    x = torch.tensor([[0.3, -1.2, 2.0]])
+    enc = positional_encoding(x, 10)  # (1, 63)
+    assert enc.shape == (1, 63)
+    k = 4  # frequency 2^4 of coordinate 1: sin at 1 * 10 + 4, cos 30 further on; raw x last
+    assert enc[0, 10 + k].item() == pytest.approx(np.sin(16 * -1.2), abs=1e-5)
+    assert enc[0, 30 + 10 + k].item() == pytest.approx(np.cos(16 * -1.2), abs=1e-5)
+    torch.testing.assert_close(enc[0, 60:], x[0])
+
+
+# ------------------------------------------------------------------------------------------ rays and projection
+
+
+def test_rays_for_pixels_agree_with_camera_pixel_rays():
+    intr = Intrinsics.from_hfov(32, 24, 70.0)
+    c2w = look_at_opencv((1.0, 2.0, 1.5), (3.0, -1.0, 0.5))
+    origin, dirs = pixel_rays(intr, c2w)  # (3,), (H, W, 3)
+    jj, ii = np.meshgrid(np.arange(32), np.arange(24))
+    uv = np.stack([jj + 0.5, ii + 0.5], axis=-1).reshape(1, -1, 2)
+    rays = rays_for_pixels(t32(intr.K)[None], t32(c2w)[None], t32(uv))
+    assert rays.origins.shape == rays.dirs.shape == (1, 32 * 24, 3)
+    np.testing.assert_allclose(rays.dirs[0].numpy(), dirs.reshape(-1, 3), atol=1e-5)
+    np.testing.assert_allclose(rays.origins[0].numpy(), np.broadcast_to(origin, (32 * 24, 3)), atol=1e-6)
+    # t is planar depth: the point at t = 2.5 on every ray is 2.5 m in front of the image plane
+    pts = rays.origins + 2.5 * rays.dirs
+    _, z = project_points(pts[0].numpy(), intr, c2w)
+    np.testing.assert_allclose(z, 2.5, atol=1e-5)
+
+
+def test_projection_agrees_with_camera_project_points():
+    K, c2w = source_rig(2)
+    rng = np.random.default_rng(0)
+    pts = rng.uniform([-2, 0.5, 0], [2, 6, 3], size=(1, 200, 3))
+    uv, grid, valid = project_to_grid(world_to_camera(t32(pts), c2w[None]), K[None], (48, 64))
+    assert uv.shape == grid.shape == (1, 2, 200, 2) and valid.shape == (1, 2, 200)
+    for v in range(2):
+        uv_ref, z_ref = project_points(pts[0], SRC, c2w[v].double().numpy())
+        front = z_ref > 1e-6
+        np.testing.assert_allclose(uv[0, v][front].numpy(), uv_ref[front], rtol=1e-4, atol=1e-3)
+        inside = front & (uv_ref[:, 0] >= 0) & (uv_ref[:, 0] <= 64) & (uv_ref[:, 1] >= 0) & (uv_ref[:, 1] <= 48)
+        np.testing.assert_array_equal(valid[0, v].numpy(), inside)
+        assert 0 < inside.sum() < 200  # the test has points both in and out of view
+        np.testing.assert_allclose(grid[0, v][inside].numpy(), uv_ref[inside] / [32.0, 24.0] - 1.0, atol=1e-4)
+
+
+def coordinate_feature_map(h: int = 12, w: int = 16, stride: int = 4) -> torch.Tensor:
+    """(1, 1, 2, h, w) map whose texel (i, j) holds the image (u, v) of its centre: (4 j + 2, 4 i + 2)."""
+    ii, jj = torch.meshgrid(torch.arange(h), torch.arange(w), indexing="ij")
+    return torch.stack([stride * jj + stride / 2, stride * ii + stride / 2]).float()[None, None]
+
+
+def test_sampled_feature_at_a_projected_point_is_the_map_value_there():
+    """A map that stores each texel's image coordinates is linear in (u, v): bilinear sampling at a projection must
+    return the projection itself (computed independently by the camera module)."""
+    K, c2w = source_rig(1)
+    fmap = coordinate_feature_map()
+    rng = np.random.default_rng(1)
+    # points whose projections fall in the interior region covered by texel centres (2 <= u <= 62, 2 <= v <= 46)
+    uv_target = rng.uniform([2, 2], [62, 46], size=(50, 2))
+    depth = rng.uniform(0.5, 7.0, size=(50, 1))
+    d_cam = np.concatenate([(uv_target - [SRC.cx, SRC.cy]) / [SRC.fx, SRC.fy], np.ones((50, 1))], axis=1)
+    pts = (depth * d_cam) @ c2w[0, :3, :3].double().numpy().T + c2w[0, :3, 3].double().numpy()
+    uv_ref, _ = project_points(pts, SRC, c2w[0].double().numpy())
+    p = t32(pts)[None]
+    _, grid, valid = project_to_grid(world_to_camera(p, c2w[None]), K[None], (48, 64))
+    assert valid.all()
+    got = sample_features(fmap, grid, valid)[0, 0]  # (50, 2)
+    np.testing.assert_allclose(got.numpy(), uv_ref, atol=2e-3)
+    ref = sample_features_reference(fmap, p, K[None], c2w[None], (48, 64))[0, 0]
+    np.testing.assert_allclose(ref.numpy(), uv_ref, atol=2e-3)
+
+
+def test_points_behind_the_camera_or_outside_the_image_get_zero_features():
+    K, c2w = source_rig(1)
+    fmap = torch.rand(1, 1, 8, 12, 16) + 1.0  # all values > 1: a zero can only come from the mask
+    cam_pts = torch.tensor(
+        [
+            [0.0, 0.0, 2.0],  # centre of the image, in view
+            [0.0, 0.0, -2.0],  # behind: would project to the image centre too
+            [0.0, 0.0, 0.0],  # at the camera centre
+            [5.0, 0.0, 2.0],  # far right of the image
+            [0.0, -3.0, 2.0],  # above the image
+        ]
+    )
+    world = cam_pts @ c2w[0, :3, :3].T + c2w[0, :3, 3]
+    _, grid, valid = project_to_grid(world_to_camera(world[None], c2w[None]), K[None], (48, 64))
+    assert valid[0, 0].tolist() == [True, False, False, False, False]
+    feats = sample_features(fmap, grid, valid)[0, 0]  # (5, 8)
+    assert (feats[0] > 1).all() and (feats[1:] == 0).all()
+    ref = sample_features_reference(fmap, world[None], K[None], c2w[None], (48, 64))[0, 0]
+    torch.testing.assert_close(ref, feats)
+    # the offset (a linear layer's bias) is what an invalid point gets; valid ones get it added
+    offset = torch.arange(8.0)
+    with_offset = sample_features(fmap, grid, valid, offset=offset)[0, 0]
+    torch.testing.assert_close(with_offset[1:], offset.expand(4, 8))
+    torch.testing.assert_close(with_offset[0], feats[0] + offset)
+
+
+def test_fast_feature_sampling_equals_grid_sample_and_the_loop_reference():
+    torch.manual_seed(0)
+    K, c2w = source_rig(3)
+    K, c2w = K[None].repeat(2, 1, 1, 1), c2w[None].repeat(2, 1, 1, 1)  # (B=2, V=3)
+    fmap = torch.randn(2, 3, 7, 12, 16)
+    pts = torch.rand(2, 300, 3) * torch.tensor([6.0, 8.0, 3.0]) - torch.tensor([3.0, 1.0, 0.0])
+    _, grid, valid = project_to_grid(world_to_camera(pts, c2w), K, (48, 64))
+    assert 0.2 < valid.float().mean() < 0.95
+    fast = sample_features(fmap, grid, valid)  # (2, 3, 300, 7)
+    gs = F.grid_sample(fmap.flatten(0, 1), grid.flatten(0, 1)[:, :, None], padding_mode="border", align_corners=False)
+    gs = gs[..., 0].transpose(1, 2).reshape(2, 3, 300, 7) * valid[..., None]
+    torch.testing.assert_close(fast, gs, atol=1e-5, rtol=1e-5)
+    ref = sample_features_reference(fmap, pts, K, c2w, (48, 64))
+    torch.testing.assert_close(fast, ref, atol=1e-4, rtol=1e-4)
+
+
+# ------------------------------------------------------------------------------------------ sampling
+
+
+def test_stratified_samples_stay_in_their_strata():
+    torch.manual_seed(0)
+    det = stratified_samples(0.1, 20.0, 64, (2, 5), perturb=False)
+    assert det.shape == (2, 5, 64)
+    torch.testing.assert_close(det[1, 3], torch.linspace(0.1, 20.0, 64))
+    jit = stratified_samples(0.1, 20.0, 64, (2, 5), perturb=True)
+    assert (jit >= 0.1).all() and (jit <= 20.0).all() and (jit.diff(dim=-1) >= 0).all()
+    assert (jit - det).abs().max() <= 0.5 * (19.9 / 63) + 1e-5
+    assert (jit - det).abs().mean() > 0.01  # actually jittered
+
+
+@pytest.mark.parametrize("perturb", [False, True])
+def test_importance_samples_concentrate_where_the_weights_peak(perturb):
+    torch.manual_seed(0)
+    t = stratified_samples(0.1, 20.0, 64, (3, 4), perturb=False)
+    weights = torch.full_like(t, 1e-4)
+    weights[..., 20] = 1.0  # a surface at t[20] = 6.42 m
+    merged = importance_samples(t, weights, 64, perturb)
+    assert merged.shape == (3, 4, 128) and (merged.diff(dim=-1) >= 0).all()
+    fine = merged[~torch.isin(merged, t)].reshape(-1)  # the 64 new samples of each ray
+    step = t[0, 0, 1] - t[0, 0, 0]
+    near_peak = ((fine - t[0, 0, 20]).abs() <= step).float().mean()
+    assert near_peak > 0.9  # >= 90% of the fine samples within one coarse interval of the peak
+    uniform = importance_samples(t, torch.ones_like(t), 64, perturb)
+    uniform_fine = uniform[~torch.isin(uniform, t)]
+    assert ((uniform_fine - t[0, 0, 20]).abs() <= step).float().mean() < 0.1
+
+
+# ------------------------------------------------------------------------------------------ volume rendering
+
+
+def wall_scene(num_rays: int = 6, n_samples: int = 61, wall: float = 3.0, empty: bool = False):
+    t = torch.linspace(0.0, 6.0, n_samples).expand(1, num_rays, n_samples).contiguous()  # spacing 0.1 m
+    sigma = torch.where(t >= wall - 1e-4, torch.tensor(1e3), torch.tensor(0.0))
+    if empty:
+        sigma = torch.zeros_like(sigma)
+    wall_rgb, wall_logits = torch.tensor([0.2, 0.7, 0.4]), torch.tensor([-1.0, 3.0, 0.5])
+    rgb = torch.where((t >= wall - 1e-4)[..., None], wall_rgb, torch.rand(*t.shape, 3))
+    logits = torch.where((t >= wall - 1e-4)[..., None], wall_logits, torch.randn(*t.shape, 3))
+    ray_norm = torch.linspace(1.0, 1.4, num_rays)[None]  # oblique rays are longer than their planar depth
+    return sigma, rgb, logits, t, ray_norm, wall_rgb, wall_logits
+
+
+@pytest.mark.parametrize("render", [volume_render, volume_render_reference])
+def test_an_opaque_wall_at_3m_renders_its_depth_colour_and_logits(render):
+    sigma, rgb, logits, t, ray_norm, wall_rgb, wall_logits = wall_scene()
+    out = render(sigma, rgb, logits, t, ray_norm)
+    torch.testing.assert_close(out.depth, torch.full((1, 6), 3.0), atol=1e-3, rtol=0)
+    torch.testing.assert_close(out.acc, torch.ones(1, 6), atol=1e-5, rtol=0)
+    torch.testing.assert_close(out.weights.sum(-1), torch.ones(1, 6), atol=1e-5, rtol=0)
+    torch.testing.assert_close(out.rgb, wall_rgb.expand(1, 6, 3), atol=1e-4, rtol=0)
+    torch.testing.assert_close(out.semantic_logits, wall_logits.expand(1, 6, 3), atol=1e-4, rtol=0)
+    assert out.weights[..., :30].abs().max() < 1e-6  # nothing in front of the wall
+
+
+@pytest.mark.parametrize("render", [volume_render, volume_render_reference])
+def test_empty_space_accumulates_nothing(render):
+    sigma, rgb, logits, t, ray_norm, *_ = wall_scene(empty=True)
+    out = render(sigma, rgb, logits, t, ray_norm)
+    assert out.acc.abs().max() < 1e-6 and out.depth.abs().max() < 1e-5 and out.rgb.abs().max() < 1e-6
+
+
+def test_volume_render_matches_the_sample_loop_reference():
+    torch.manual_seed(0)
+    t = torch.sort(torch.rand(2, 7, 24) * 10 + 0.1, dim=-1).values
+    sigma = torch.randn(2, 7, 24).relu() * 0.8  # partly zero, partly dense
+    rgb, logits, ray_norm = torch.rand(2, 7, 24, 3), torch.randn(2, 7, 24, 5), 1 + torch.rand(2, 7)
+    fast, ref = volume_render(sigma, rgb, logits, t, ray_norm), volume_render_reference(sigma, rgb, logits, t, ray_norm)
+    for name in ("rgb", "semantic_logits", "depth", "weights", "acc"):
+        torch.testing.assert_close(getattr(fast, name), getattr(ref, name), atol=1e-5, rtol=1e-5)
+
+
+# ------------------------------------------------------------------------------------------ the model
+
+
+def test_encode_shapes_and_image_size_check(tiny_model):
+    src = torch.rand(1, 2, 3, 48, 64)
+    feats = tiny_model.encode(src)
+    assert feats.features.shape == (1, 2, 256, 12, 16) and feats.image_size == (48, 64)
+    with pytest.raises(ValueError, match="divisible by 16"):
+        tiny_model.encode(torch.rand(1, 2, 3, 40, 64))
+    # ImageNet normalisation happens inside: the first conv sees (x - mean) / std
+    seen = []
+    hook = tiny_model.encoder.encoder.conv1.register_forward_pre_hook(lambda mod, args: seen.append(args[0]))
+    try:
+        tiny_model.encode(src)
+    finally:
+        hook.remove()
+    mean, std = torch.tensor([0.485, 0.456, 0.406]), torch.tensor([0.229, 0.224, 0.225])
+    torch.testing.assert_close(seen[0], (src[0] - mean[:, None, None]) / std[:, None, None])
+
+
+@pytest.mark.parametrize("quirk", [False, True])
+def test_fast_point_queries_equal_the_per_view_reference(quirk):
+    """In float64: the 2^9 positional-encoding band turns float32 rounding of metre-scale coordinates into visible
+    phase differences between two (equally correct) ways of transforming the points."""
+    torch.manual_seed(0)
+    model = ViewSeg(tiny_config(released_quirk=quirk)).double().eval()
+    randomise_blocks(model)
+    K, c2w = source_rig(3, torch.float64)  # built in float64: rotations orthonormal to 1e-16
+    feats = model.encode(torch.rand(1, 3, 3, 48, 64, dtype=torch.float64))
+    pts = torch.rand(1, 9, 5, 3, dtype=torch.float64) * torch.tensor([4.0, 6.0, 2.5]) - torch.tensor([2.0, -0.5, 0.0])
+    vd = F.normalize(torch.randn(1, 9, 3, dtype=torch.float64), dim=-1)
+    for fine in (False, True):
+        fast = model.query_points(feats, K[None], c2w[None], pts, vd, fine=fine)
+        ref = model.query_points_reference(feats, K[None], c2w[None], pts, vd, fine=fine)
+        assert fast.rgb.shape == (1, 9, 5, 3) and fast.sigma.shape == (1, 9, 5)
+        assert fast.semantic_logits.shape == (1, 9, 5, 5)
+        assert fast.sigma.abs().max() > 0.1  # not a trivial comparison
+        for name in ("rgb", "sigma", "semantic_logits"):
+            torch.testing.assert_close(getattr(fast, name), getattr(ref, name), atol=1e-9, rtol=1e-9)
+
+
+def test_render_shapes_and_units(tiny_model):
+    torch.manual_seed(0)
+    K, c2w = source_rig(2)
+    uv = torch.rand(1, 20, 2) * torch.tensor([64.0, 48.0])
+    rays = Rays.cat([rays_for_pixels(K[None, 0], c2w[None, 0], uv), rays_for_pixels(K[None, 1], c2w[None, 1], uv)])
+    out = tiny_model(torch.rand(1, 2, 3, 48, 64), K[None], c2w[None], rays, perturb=True)
+    assert out.final is out.fine
+    for res, s in ((out.coarse, 16), (out.fine, 32)):
+        assert res.rgb.shape == (1, 40, 3) and res.semantic_logits.shape == (1, 40, 5)
+        assert res.depth.shape == res.acc.shape == (1, 40)
+        assert res.weights.shape == res.t_vals.shape == (1, 40, s)
+        assert (res.rgb >= 0).all() and (res.rgb <= 1).all()
+        assert (res.acc >= 0).all() and (res.acc <= 1 + 1e-5).all()
+        assert (res.t_vals >= 0.1).all() and (res.t_vals <= 8.0).all() and (res.t_vals.diff(dim=-1) >= 0).all()
+        assert (res.depth >= 0).all() and (res.depth <= 8.0 * res.acc + 1e-4).all()
+    no_fine = ViewSeg(tiny_config(n_fine=0)).eval()
+    assert no_fine.mlp_fine is None
+    res = no_fine(torch.rand(1, 2, 3, 48, 64), K[None], c2w[None], rays, perturb=False)
+    assert res.fine is None and res.final is res.coarse
+
+
+def test_rendered_depth_is_planar_not_ray_length(tiny_model):
+    """Replace the implicit function by a wall at world z = 3 m in front of an axis-aligned camera: every pixel,
+    also the oblique corner rays (34% longer), must render depth 3 m."""
+    cfg = tiny_config(n_coarse=61, n_fine=0, near=0.1, far=6.1)  # samples every 0.1 m
+    model = ViewSeg(cfg).eval()
+
+    def wall(fine, latent, feats, src_K, src_c2w, points, viewdirs):
+        solid = points[..., 2] >= 3.0 - 1e-4
+        b, r, s = solid.shape
+        return PointOutputs(torch.full((b, r, s, 3), 0.5), solid * 1e3, torch.zeros(b, r, s, cfg.num_classes))
+
+    model._query = wall
+    K = t32(Intrinsics.from_hfov(32, 24, 90.0).K)
+    img = render_image(model, torch.rand(1, 3, 48, 64), t32(SRC.K)[None], torch.eye(4)[None], K, torch.eye(4), 24, 32)
+    torch.testing.assert_close(img.depth, torch.full((24, 32), 3.0), atol=2e-3, rtol=0)
+
+
+def test_released_quirk_uses_only_lin_in_lin_z_and_the_last_head_blocks():
+    K, c2w = source_rig(2)
+    uv = torch.rand(1, 8, 2) * torch.tensor([64.0, 48.0])
+    rays = rays_for_pixels(K[None, 0], c2w[None, 0], uv)
+    src = torch.rand(1, 2, 3, 48, 64)
+    for quirk in (False, True):
+        torch.manual_seed(0)
+        model = ViewSeg(tiny_config(released_quirk=quirk))
+        randomise_blocks(model)
+        out = model(src, K[None], c2w[None], rays, perturb=False)
+        sum(o.rgb.sum() + o.semantic_logits.sum() + o.depth.sum() for o in (out.coarse, out.fine)).backward()
+        for mlp in (model.mlp_coarse, model.mlp_fine):
+            unused = list(mlp.trunk) + list(mlp.rgb_head[:-1]) + list(mlp.sem_head[:-1])
+            used = [mlp.lin_in, *mlp.lin_z, mlp.rgb_head[-1], mlp.sem_head[-1], mlp.rgb_out, mlp.sem_out]
+            assert all(p.grad is not None and p.grad.abs().sum() > 0 for m in used for p in m.parameters())
+            unused_grads = [p.grad for m in unused for p in m.parameters()]
+            if quirk:
+                assert all(g is None for g in unused_grads)
+            else:
+                assert all(g is not None and g.abs().sum() > 0 for g in unused_grads)
+        # and the quirk's output does not depend on the unused blocks at all
+        if quirk:
+            model.eval()  # no ASPP dropout / batch statistics: the same input gives the same output
+            with torch.no_grad():
+                before = model(src, K[None], c2w[None], rays, perturb=False).fine.semantic_logits
+                for block in model.mlp_fine.trunk:
+                    block.fc_1.weight.add_(1.0)
+                after = model(src, K[None], c2w[None], rays, perturb=False).fine.semantic_logits
+            torch.testing.assert_close(before, after)
+
+
+@pytest.mark.parametrize("fmt", ["pt", "safetensors"])
+def test_encoder_weights_load_from_a_local_file(tmp_path, fmt):
+    import torchvision
+
+    torch.manual_seed(3)
+    resnet = torchvision.models.resnet18(weights=None)
+    state = resnet.state_dict()  # includes fc.*, which the encoder has no use for
+    path = tmp_path / f"resnet18.{fmt}"
+    if fmt == "pt":
+        torch.save(state, path)
+    else:
+        from safetensors.torch import save_file
+
+        save_file({k: v.contiguous() for k, v in state.items()}, str(path))
+    model = ViewSeg(tiny_config(encoder_weights=str(path)))
+    torch.testing.assert_close(model.encoder.encoder.conv1.weight, state["conv1.weight"])
+    torch.testing.assert_close(model.encoder.encoder.layer3[1].bn2.running_var, state["layer3.1.bn2.running_var"])
+    with pytest.raises(ValueError, match="resnet34"):
+        ViewSeg(tiny_config(backbone="resnet34", encoder_weights=str(path)))
+    with pytest.raises(FileNotFoundError, match="resnet18"):
+        ViewSeg(tiny_config(encoder_weights=str(tmp_path / "missing.pt")))
+
+
+def test_imagenet_weights_offline_give_a_clear_error(monkeypatch):
+    import segmentation_models_pytorch.encoders as smp_encoders
+
+    def offline(*args, **kwargs):
+        raise OSError("We couldn't connect to 'https://huggingface.co' (offline)")
+
+    monkeypatch.setattr(smp_encoders, "hf_hub_download", offline)
+    with pytest.raises(RuntimeError, match=r"ImageNet weights of backbone 'resnet18'.*offline"):
+        ViewSeg(tiny_config(encoder_weights="imagenet"))
+
+
+def test_render_image_in_chunks_equals_one_chunk(tiny_model):
+    torch.manual_seed(0)
+    K, c2w = source_rig(2)
+    src = torch.rand(2, 3, 48, 64)
+    K_t = t32(Intrinsics.from_hfov(32, 24, 60.0).K)  # target at half the source resolution
+    c2w_t = t32(look_at_opencv((0.2, -0.1, 1.5), (0.2, 3.0, 1.2)))
+    tiny_model.train()
+    small = render_image(tiny_model, src, K, c2w, K_t, c2w_t, 24, 32, chunk=100)
+    assert tiny_model.training  # mode restored
+    tiny_model.eval()
+    big = render_image(tiny_model, src, K, c2w, K_t, c2w_t, 24, 32, chunk=10_000)
+    assert small.semantic.shape == (24, 32) and small.semantic.dtype == torch.int64
+    assert small.semantic_logits.shape == (24, 32, 5) and small.rgb.shape == (24, 32, 3)
+    assert small.depth.shape == small.acc.shape == (24, 32)
+    for name in ("semantic_logits", "depth", "rgb", "acc"):
+        torch.testing.assert_close(getattr(small, name), getattr(big, name), atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(small.semantic, small.semantic_logits.argmax(-1))
+
+
+def test_gradients_reach_the_encoder_and_the_mlp():
+    torch.manual_seed(0)
+    model = ViewSeg(tiny_config())
+    randomise_blocks(model)
+    K, c2w = source_rig(2)
+    uv = torch.rand(1, 16, 2) * torch.tensor([64.0, 48.0])
+    out = model(torch.rand(1, 2, 3, 48, 64), K[None], c2w[None], rays_for_pixels(K[None, 0], c2w[None, 0], uv))
+    loss = sum(F.mse_loss(o.rgb, torch.full_like(o.rgb, 0.3)) for o in (out.coarse, out.fine))
+    labels = torch.zeros(16, dtype=torch.long)
+    loss = loss + sum(F.cross_entropy(o.semantic_logits[0], labels) for o in (out.coarse, out.fine))
+    loss.backward()
+    for p in (model.encoder.encoder.conv1.weight, model.encoder.decoder.block2[0][0].weight):
+        assert p.grad is not None and p.grad.abs().sum() > 0
+    for mlp in (model.mlp_coarse, model.mlp_fine):
+        for p in (mlp.lin_in.weight, mlp.lin_z[0].weight, mlp.lin_z[2].bias, mlp.rgb_out.weight, mlp.sem_out.weight):
+            assert p.grad is not None and p.grad.abs().sum() > 0
+
+
+def test_twenty_steps_overfit_one_tiny_batch():
+    torch.manual_seed(0)
+    model = ViewSeg(tiny_config(num_classes=4))
+    K, c2w = source_rig(2)
+    src = torch.rand(1, 2, 3, 48, 64)
+    uv = torch.rand(1, 128, 2) * torch.tensor([64.0, 48.0])
+    rays = rays_for_pixels(K[None, 0], c2w[None, 0], uv)
+    target_rgb = torch.rand(1, 128, 3)
+    target_cls = (uv[0, :, 0] > 32).long() + 2 * (uv[0, :, 1] > 24).long()  # 4 image quadrants
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+    losses = []
+    for _ in range(20):
+        out = model(src, K[None], c2w[None], rays, perturb=True)
+        loss = sum(
+            F.mse_loss(o.rgb, target_rgb) + 0.04 * F.cross_entropy(o.semantic_logits[0], target_cls)
+            for o in (out.coarse, out.fine)
+        )
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    assert np.isfinite(losses).all()
+    assert np.mean(losses[-3:]) < 0.6 * losses[0], losses
+
+
+def test_tune_cpu_allocator_lets_big_blocks_be_reused_without_page_faults():
+    """Run in a fresh process: the setting is process-wide."""
+    import subprocess
+    import sys
+
+    code = """
+import resource, torch
+from viewseg.model import tune_cpu_allocator
+
+def faults_per_alloc():
+    torch.empty(64 << 20).fill_(1.0)  # 256 MB: above glibc's default mmap threshold
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(3):
+        torch.empty(64 << 20).fill_(1.0)
+    return (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 3
+
+default = faults_per_alloc()
+assert tune_cpu_allocator()
+tuned = faults_per_alloc()
+print(default, tuned)
+assert default > 30_000 and tuned < 0.1 * default, (default, tuned)
+"""
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr

@@ -1,0 +1,229 @@
+"""Training checkpoints: one safetensors file per checkpoint, loadable without executing pickled code.
+
+File layout (``checkpoints/last.ckpt``, ``checkpoints/step_XXXXXX.ckpt``): a safetensors file whose tensors are
+
+    model/<name>                 model weights and buffers (the unwrapped model, no ``module.`` prefix)
+    optim/<param index>/<name>   Adam state tensors (exp_avg, exp_avg_sq, step)
+    rng/<rank>/torch_cpu         torch CPU generator state (uint8) of each training process
+    rng/<rank>/cuda/<device>     CUDA generator states, when CUDA is initialised
+
+and whose safetensors metadata holds one JSON document under ``"viewseg"``: format + version, ``step``, the
+resolved ``config`` (as config.yaml), the optimizer's ``param_groups`` and non-tensor state, the GradScaler
+state, the data sampler's state (``epoch``, ``batch_in_epoch``) and, per rank, numpy's and Python's ``random``
+states. Reading uses only ``safetensors`` and ``json``: nothing is unpickled. Files are written atomically
+(temporary file + ``os.replace``), so a crash leaves the previous checkpoint intact.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import safetensors
+import safetensors.torch
+import torch
+
+from viewseg.scenes.ply import atomic_write
+
+CHECKPOINT_FORMAT = "viewseg-train-checkpoint"
+CHECKPOINT_VERSION = 1
+LAST = "last.ckpt"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be read or does not fit the model (the message names the file / parameter)."""
+
+
+def step_name(step: int) -> str:
+    return f"step_{step:06d}.ckpt"
+
+
+# ---------------------------------------------------------------------------------------------- RNG states
+
+
+def capture_rng() -> tuple[dict[str, torch.Tensor], dict]:
+    """This process's generator states: (tensors: torch CPU + CUDA, json: numpy + python random)."""
+    tensors = {"torch_cpu": torch.get_rng_state()}
+    if torch.cuda.is_available() and torch.cuda.is_initialized():
+        for i, s in enumerate(torch.cuda.get_rng_state_all()):
+            tensors[f"cuda/{i}"] = s
+    kind, keys, pos, has_gauss, cached = np.random.get_state()
+    version, state, gauss = random.getstate()
+    meta = {
+        "numpy": {"kind": kind, "keys": [int(k) for k in keys], "pos": int(pos), "has_gauss": int(has_gauss),
+                  "cached_gaussian": float(cached)},
+        "python": {"version": version, "state": list(state), "gauss": gauss},
+    }
+    return tensors, meta
+
+
+def restore_rng(tensors: dict[str, torch.Tensor], meta: dict) -> None:
+    """Inverse of :func:`capture_rng` (CUDA states only when CUDA is available)."""
+    torch.set_rng_state(tensors["torch_cpu"])
+    cuda = sorted((k for k in tensors if k.startswith("cuda/")), key=lambda k: int(k.split("/")[1]))
+    if cuda and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all([tensors[k] for k in cuda][: torch.cuda.device_count()])
+    n = meta["numpy"]
+    np.random.set_state((n["kind"], np.asarray(n["keys"], dtype=np.uint32), n["pos"], n["has_gauss"],
+                         n["cached_gaussian"]))
+    p = meta["python"]
+    random.setstate((p["version"], tuple(p["state"]), p["gauss"]))
+
+
+# ---------------------------------------------------------------------------------------------- save / load
+
+
+@dataclass
+class Checkpoint:
+    """A checkpoint read back (:func:`load_checkpoint`)."""
+
+    path: Path
+    step: int
+    """Optimiser steps done."""
+    config: dict
+    """The run's resolved config (``dataclasses.asdict(TrainConfig)``)."""
+    model: dict[str, torch.Tensor]
+    """Model state dict (CPU tensors)."""
+    optimizer: dict | None
+    """``torch.optim`` state dict (param indices as keys), or None."""
+    scaler: dict | None
+    """GradScaler state dict, or None."""
+    sampler: dict
+    """Data sampler state: ``{"epoch", "batch_in_epoch"}``."""
+    rng: dict[int, tuple[dict[str, torch.Tensor], dict]]
+    """Per rank: (tensor states, JSON states) for :func:`restore_rng`."""
+
+
+def _cpu(t: torch.Tensor) -> torch.Tensor:
+    return t.detach().to("cpu").contiguous().clone()  # a copy: safetensors refuses shared storage
+
+
+def save_checkpoint(path: str | Path, *, model_state: dict, optimizer_state: dict | None, step: int, config: dict,
+                    sampler_state: dict, rng_states: list[tuple[dict, dict]], scaler_state: dict | None = None) -> Path:
+    """Write a checkpoint atomically.
+
+    Args:
+        model_state: the unwrapped model's ``state_dict()``.
+        optimizer_state: ``optimizer.state_dict()`` (Adam: tensors per parameter index, JSON param groups).
+        rng_states: :func:`capture_rng` of every rank, in rank order.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tensors = {f"model/{k}": _cpu(v) for k, v in model_state.items()}
+    meta: dict = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "step": int(step), "config": config,
+                  "sampler": sampler_state, "scaler": scaler_state, "optimizer": None, "rng": []}
+    if optimizer_state is not None:
+        scalars: dict[str, dict] = {}
+        for pid, st in optimizer_state["state"].items():
+            for name, v in st.items():
+                if isinstance(v, torch.Tensor):
+                    tensors[f"optim/{pid}/{name}"] = _cpu(v)
+                else:
+                    scalars.setdefault(str(pid), {})[name] = v
+        meta["optimizer"] = {"param_groups": optimizer_state["param_groups"], "scalars": scalars,
+                             "params": sorted(int(p) for p in optimizer_state["state"])}
+    for rank, (rt, rj) in enumerate(rng_states):
+        for k, v in rt.items():
+            tensors[f"rng/{rank}/{k}"] = _cpu(v)
+        meta["rng"].append(rj)
+    blob = safetensors.torch.save(tensors, metadata={"viewseg": json.dumps(meta)})
+    with atomic_write(path) as f:
+        f.write(blob)
+    return path
+
+
+def keep_copy(src: Path, dst: Path) -> None:
+    """``dst`` becomes a copy of ``src`` (a hard link when the file system allows), atomically."""
+    tmp = dst.with_name(f".{dst.name}.tmp")
+    tmp.unlink(missing_ok=True)
+    try:
+        os.link(src, tmp)
+    except OSError:
+        with open(src, "rb") as fi, atomic_write(tmp) as fo:
+            fo.write(fi.read())
+    os.replace(tmp, dst)
+
+
+def resolve_checkpoint(path: str | Path) -> Path:
+    """A checkpoint file, or a run folder / its checkpoints/ folder (-> checkpoints/last.ckpt)."""
+    p = Path(path)
+    for cand in (p, p / LAST, p / "checkpoints" / LAST):
+        if cand.is_file():
+            return cand
+    raise CheckpointError(f"{p}: no checkpoint (neither a file nor a folder holding {LAST} or checkpoints/{LAST})")
+
+
+def load_checkpoint(path: str | Path) -> Checkpoint:
+    """Read a checkpoint written by :func:`save_checkpoint` (safetensors + JSON only, no pickle)."""
+    path = resolve_checkpoint(path)
+    try:
+        with safetensors.safe_open(str(path), framework="pt") as f:
+            meta = json.loads((f.metadata() or {}).get("viewseg", "null"))
+            if not isinstance(meta, dict) or meta.get("format") != CHECKPOINT_FORMAT:
+                raise CheckpointError(f"{path}: not a viewseg training checkpoint")
+            if meta.get("version") != CHECKPOINT_VERSION:
+                raise CheckpointError(f"{path}: checkpoint version {meta.get('version')}, this code reads "
+                                      f"{CHECKPOINT_VERSION}")
+            tensors = {k: f.get_tensor(k) for k in f.keys()}
+    except (safetensors.SafetensorError, OSError, json.JSONDecodeError) as e:
+        raise CheckpointError(f"{path}: unreadable checkpoint ({e})") from e
+    model = {k[len("model/"):]: v for k, v in tensors.items() if k.startswith("model/")}
+    optimizer = None
+    if meta["optimizer"] is not None:
+        om = meta["optimizer"]
+        state: dict[int, dict] = {int(p): dict(om["scalars"].get(str(p), {})) for p in om["params"]}
+        for k, v in tensors.items():
+            if k.startswith("optim/"):
+                _, pid, name = k.split("/", 2)
+                state.setdefault(int(pid), {})[name] = v
+        groups = [dict(g, betas=tuple(g["betas"])) if "betas" in g else dict(g) for g in om["param_groups"]]
+        optimizer = {"state": state, "param_groups": groups}
+    rng = {}
+    for rank, rj in enumerate(meta["rng"]):
+        prefix = f"rng/{rank}/"
+        rng[rank] = ({k[len(prefix):]: v for k, v in tensors.items() if k.startswith(prefix)}, rj)
+    return Checkpoint(path, int(meta["step"]), meta["config"], model, optimizer, meta["scaler"],
+                      meta["sampler"], rng)
+
+
+# ---------------------------------------------------------------------------------------------- fine-tuning
+
+
+def load_for_finetune(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[str], None] = print) -> list[str]:
+    """Initialise ``model`` from a checkpoint's weights (``--init-from``); returns the re-initialised names.
+
+    Parameters whose shape differs only in the class dimension (the checkpoint's ``model.num_classes`` against
+    the model's) belong to the semantic head: they keep the model's fresh initialisation, and a message names
+    them. Any other shape mismatch, missing or unexpected parameter raises :class:`CheckpointError` naming it.
+    """
+    own = model.state_dict()
+    old_k = int(ckpt.config.get("model", {}).get("num_classes", -1))
+    new_k = int(getattr(getattr(model, "cfg", None), "num_classes", -1))
+    missing = sorted(set(own) - set(ckpt.model))
+    unexpected = sorted(set(ckpt.model) - set(own))
+    if missing or unexpected:
+        raise CheckpointError(f"{ckpt.path}: does not fit the model: missing {missing[:8]}, "
+                              f"unexpected {unexpected[:8]} (different backbone or architecture settings?)")
+    reinit, load = [], {}
+    for name, mine in own.items():
+        theirs = ckpt.model[name]
+        if theirs.shape == mine.shape:
+            load[name] = theirs
+            continue
+        diff = [i for i, (a, b) in enumerate(zip(theirs.shape, mine.shape)) if a != b]
+        is_class_dim = (theirs.ndim == mine.ndim and len(diff) == 1 and old_k != new_k
+                        and theirs.shape[diff[0]] == old_k and mine.shape[diff[0]] == new_k)
+        if not is_class_dim:
+            raise CheckpointError(f"{ckpt.path}: parameter {name} has shape {tuple(theirs.shape)} in the checkpoint "
+                                  f"and {tuple(mine.shape)} in the model")
+        reinit.append(name)
+    model.load_state_dict({**own, **load})
+    if reinit:
+        log(f"init-from {ckpt.path}: {old_k} -> {new_k} classes; re-initialised the semantic head layer(s) "
+            f"{', '.join(reinit)}; every other parameter loaded")
+    return reinit

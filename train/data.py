@@ -1,0 +1,361 @@
+"""Training data: source-target pairs of a rendered dataset, resized, with sampled target and source rays.
+
+Reads the folders written by ``viewseg-render`` (layout at the top of :mod:`viewseg.render.dataset`). One item
+per entry of each scene's ``pairs.json``: the pair's source views (4) are the inputs; rays are sampled on the
+target view (the novel-view loss) and on every source view (the source-view loss of the paper).
+
+Conventions (as everywhere in viewseg, :mod:`viewseg.trajectories.camera`): poses are ``c2w_opencv``; pixel
+coordinates ``uv`` have their origin at the top-left image corner, so the centre of pixel (row i, column j) is
+``(j + 0.5, i + 0.5)``; depth is planar z-depth in metres, 0 = nothing hit; class ids belong to the label set
+chosen at load time, :data:`~viewseg.labelmaps.IGNORE_INDEX` (255) = ignore.
+
+Resizing to the training resolution: RGB with area averaging (downscaling) or bilinear (upscaling); instance
+ids and depth with nearest-neighbour lookup at the pixel centres (no label or depth is invented by
+interpolation); intrinsics through :meth:`Intrinsics.resized`, which keeps a 3D point at the same relative
+image position.
+
+Pixel sampling is seeded by ``(seed, epoch, index)`` only: an item is the same whichever worker, rank or run
+draws it, which makes resumed runs exact.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Sequence
+
+import cv2
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from viewseg.labelmaps import classes_from_instances, get_label_set, instance_to_class_table
+from viewseg.render import images
+from viewseg.scenes.replica_io import read_semantic_info
+from viewseg.trajectories.camera import Intrinsics
+from viewseg.trajectories.pairs import pairs_from_json
+
+
+class DatasetFolderError(ValueError):
+    """A dataset or scene folder that cannot be trained on (missing, incomplete render); names the folder."""
+
+
+@dataclass
+class PairSample:
+    """One training item: a target view with its source views; sizes at the training resolution H x W.
+
+    V = number of source views, R = target rays, Rs = rays per source view. With a batch (:func:`collate_pairs`)
+    every tensor gets a leading B dimension and ``scene`` / ``target`` / ``sources`` become lists.
+    """
+
+    src_rgb: torch.Tensor
+    """(V, 3, H, W) float32 source images in [0, 1]."""
+    src_K: torch.Tensor
+    """(V, 3, 3) float32 source intrinsics at H x W, pixels."""
+    src_c2w: torch.Tensor
+    """(V, 4, 4) float32 source poses, c2w_opencv."""
+    tgt_K: torch.Tensor
+    """(3, 3) float32 target intrinsics at H x W."""
+    tgt_c2w: torch.Tensor
+    """(4, 4) float32 target pose, c2w_opencv."""
+    tgt_uv: torch.Tensor
+    """(R, 2) float32 sampled target pixels (u, v), pixel centres (j + 0.5, i + 0.5)."""
+    tgt_rgb: torch.Tensor
+    """(R, 3) float32 true colour in [0, 1] at ``tgt_uv``."""
+    tgt_sem: torch.Tensor
+    """(R,) int64 true class id at ``tgt_uv``; 255 = ignore."""
+    tgt_depth: torch.Tensor
+    """(R,) float32 true planar depth in metres at ``tgt_uv``; 0 = nothing hit."""
+    src_uv: torch.Tensor
+    """(V * Rs, 2) float32 sampled source-view pixels, view-major: rows v*Rs .. (v+1)*Rs-1 lie in view v."""
+    src_view: torch.Tensor
+    """(V * Rs,) int64 index (0..V-1) of the source view each row of ``src_uv`` lies in."""
+    src_ray_rgb: torch.Tensor
+    """(V * Rs, 3) float32 true colour at ``src_uv``."""
+    src_ray_sem: torch.Tensor
+    """(V * Rs,) int64 true class id at ``src_uv``; 255 = ignore."""
+    src_ray_depth: torch.Tensor
+    """(V * Rs,) float32 true planar depth at ``src_uv``, metres."""
+    tgt_rgb_full: torch.Tensor | None
+    """(3, H, W) float32 whole target image in [0, 1] (only with ``include_full_target``, else None)."""
+    tgt_sem_full: torch.Tensor | None
+    """(H, W) int64 whole target class image, 255 = ignore (or None)."""
+    tgt_depth_full: torch.Tensor | None
+    """(H, W) float32 whole target planar depth, metres, 0 = nothing hit (or None)."""
+    scene: str
+    """Scene folder name."""
+    target: int
+    """Target view index in the scene."""
+    sources: tuple[int, ...]
+    """Source view indices in the scene (V)."""
+
+    def _map(self, fn) -> "PairSample":
+        return PairSample(**{f.name: fn(v) if isinstance(v := getattr(self, f.name), torch.Tensor) else v
+                             for f in fields(self)})
+
+    def to(self, device: torch.device | str, non_blocking: bool = False) -> "PairSample":
+        """A copy with every tensor on ``device``."""
+        return self._map(lambda t: t.to(device, non_blocking=non_blocking))
+
+    def pin_memory(self) -> "PairSample":
+        """A copy in page-locked memory (the DataLoader calls it with ``pin_memory=True``)."""
+        return self._map(lambda t: t.pin_memory())
+
+    @property
+    def num_sources(self) -> int:
+        return int(self.src_rgb.shape[-4])
+
+
+def collate_pairs(items: Sequence[PairSample]) -> PairSample:
+    """Stack items into a batch: every tensor gets a leading B; ``scene``, ``target``, ``sources`` become lists.
+
+    All items must have the same sizes (one training resolution, one ray count); full targets must be
+    present in all items or in none.
+    """
+    if not items:
+        raise ValueError("collate_pairs: empty batch")
+    out = {}
+    for f in fields(PairSample):
+        vals = [getattr(it, f.name) for it in items]
+        if isinstance(vals[0], torch.Tensor):
+            out[f.name] = torch.stack(vals)
+        elif vals[0] is None and f.name.endswith("_full"):
+            if any(v is not None for v in vals):
+                raise ValueError(f"collate_pairs: {f.name} present in some items only")
+            out[f.name] = None
+        else:
+            out[f.name] = list(vals)
+    return PairSample(**out)
+
+
+@dataclass(frozen=True)
+class _Scene:
+    name: str
+    folder: Path
+    intrinsics: Intrinsics
+    """Native intrinsics of the stored images."""
+    c2w: np.ndarray
+    """(N, 4, 4) float64 c2w_opencv of every view."""
+    class_table: np.ndarray
+    """(M + 1,) uint8 instance id -> class id of the chosen label set."""
+    depth_scale: float
+
+
+def _read_json(path: Path, what: str) -> dict:
+    if not path.is_file():
+        raise DatasetFolderError(f"{path.parent}: no {path.name} ({what}); render the scene with viewseg-render")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise DatasetFolderError(f"{path}: unreadable JSON ({e})") from e
+
+
+def find_scenes(root: str | Path, scenes: Sequence[str] | None = None) -> list[Path]:
+    """Scene folders to train on: the named ones under ``root``, or every sub-folder holding a manifest.json.
+
+    ``root`` may also be one scene folder itself (it holds manifest.json). Raises :class:`DatasetFolderError`
+    naming the folder when a named scene is missing or nothing is found.
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise DatasetFolderError(f"{root}: dataset folder not found")
+    if scenes:
+        out = []
+        for name in scenes:
+            folder = root / name
+            if not folder.is_dir():
+                have = sorted(p.name for p in root.iterdir() if (p / "manifest.json").is_file())
+                raise DatasetFolderError(f"{folder}: scene folder not found (scenes under {root}: {have})")
+            out.append(folder)
+        return out
+    if (root / "manifest.json").is_file():
+        return [root]
+    out = sorted(p for p in root.iterdir() if p.is_dir() and (p / "manifest.json").is_file())
+    if not out:
+        raise DatasetFolderError(f"{root}: no scene folder (a sub-folder with manifest.json) found")
+    return out
+
+
+def _load_scene(folder: Path, label_set) -> tuple[_Scene, list]:
+    manifest = _read_json(folder / "manifest.json", "the render's manifest")
+    if manifest.get("state") != "complete":
+        raise DatasetFolderError(f"{folder}: render is not complete (manifest state {manifest.get('state')!r}); "
+                                 f"rerun viewseg-render on it to finish")
+    if not (folder / "pairs.json").is_file():
+        raise DatasetFolderError(f"{folder}: no pairs.json; rerun viewseg-render on it")
+    try:
+        pairs = pairs_from_json((folder / "pairs.json").read_text())
+    except (ValueError, KeyError) as e:
+        raise DatasetFolderError(f"{folder / 'pairs.json'}: {e}") from e
+    cams = _read_json(folder / "cameras.json", "intrinsics and poses")
+    intr = Intrinsics.from_dict(cams["intrinsics"])
+    frames = sorted(cams["frames"], key=lambda f: int(f["index"]))
+    if [int(f["index"]) for f in frames] != list(range(len(frames))):
+        raise DatasetFolderError(f"{folder / 'cameras.json'}: frame indices are not 0..{len(frames) - 1}")
+    c2w = np.asarray([f["c2w_opencv"] for f in frames], dtype=np.float64).reshape(-1, 4, 4)
+    info_path = folder / "info_semantic.json"
+    if not info_path.is_file():
+        raise DatasetFolderError(f"{folder}: no info_semantic.json (needed to map instance/ to the label set)")
+    table = instance_to_class_table(read_semantic_info(info_path), label_set)
+    n = len(c2w)
+    for p in pairs:
+        if not all(0 <= i < n for i in (p.target, *p.sources)):
+            raise DatasetFolderError(f"{folder}: pairs.json names view {p.target} / {p.sources}, "
+                                     f"cameras.json has {n} views")
+    scale = float(manifest.get("depth_scale", images.DEPTH_SCALE))
+    return _Scene(folder.name, folder, intr, c2w, table, scale), pairs
+
+
+def _nearest_resize(img: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Nearest-neighbour resize sampling the source pixel under each destination pixel centre."""
+    h, w = img.shape[:2]
+    if (w, h) == (width, height):
+        return img
+    rows = np.minimum(((np.arange(height) + 0.5) * (h / height)).astype(np.int64), h - 1)
+    cols = np.minimum(((np.arange(width) + 0.5) * (w / width)).astype(np.int64), w - 1)
+    return img[rows[:, None], cols[None, :]]
+
+
+def _resize_rgb(img: np.ndarray, width: int, height: int) -> np.ndarray:
+    h, w = img.shape[:2]
+    if (w, h) == (width, height):
+        return img
+    interp = cv2.INTER_AREA if width < w and height < h else cv2.INTER_LINEAR
+    return cv2.resize(img, (width, height), interpolation=interp)
+
+
+def sample_pixels(rng: np.random.Generator, height: int, width: int, count: int) -> np.ndarray:
+    """(count,) flat pixel indices, without replacement while ``count <= height * width``."""
+    n = height * width
+    return rng.choice(n, size=count, replace=count > n)
+
+
+class ViewSegDataset(Dataset):
+    """Source-target pairs of the scenes under ``root``; items are :class:`PairSample`.
+
+    Args:
+        root: dataset folder (scene sub-folders as viewseg-render writes them), or one scene folder.
+        scenes: scene folder names under ``root``; None = every scene found.
+        label_set: label set of the class ids (``replica``, ``nyu40``, ``nyu37``, ``nyu13``), derived from
+            ``instance/`` and each scene's ``info_semantic.json`` at load time.
+        image_size: training resolution (W, H); None = the stored resolution.
+        rays_per_image: target rays R sampled per item.
+        source_rays_per_image: rays Rs sampled on each source view (0 = no source-view rays).
+        seed: seed of the pixel sampling (with the epoch and the item index).
+        include_full_target: also return the whole target images (for previews and evaluation).
+        max_pairs: keep only the first ``max_pairs`` pairs (scene by scene, in file order); None = all.
+    """
+
+    def __init__(self, root: str | Path, scenes: Sequence[str] | None = None, label_set: str = "nyu40",
+                 image_size: tuple[int, int] | None = None, rays_per_image: int = 1024,
+                 source_rays_per_image: int = 256, seed: int = 0, include_full_target: bool = False,
+                 max_pairs: int | None = None):
+        if rays_per_image < 1 or source_rays_per_image < 0:
+            raise ValueError(f"rays_per_image must be >= 1 and source_rays_per_image >= 0, "
+                             f"got {rays_per_image} and {source_rays_per_image}")
+        self.label_set = get_label_set(label_set)
+        self.rays_per_image = int(rays_per_image)
+        self.source_rays_per_image = int(source_rays_per_image)
+        self.seed = int(seed)
+        self.include_full_target = bool(include_full_target)
+        self.epoch = 0
+        self.scenes: list[_Scene] = []
+        self.items: list[tuple[int, int, tuple[int, ...]]] = []  # (scene index, target, sources)
+        for folder in find_scenes(root, scenes):
+            scene, pairs = _load_scene(folder, self.label_set)
+            for p in pairs:
+                self.items.append((len(self.scenes), p.target, p.sources))
+            self.scenes.append(scene)
+        if max_pairs is not None:
+            self.items = self.items[:max_pairs]
+        if not self.items:
+            raise DatasetFolderError(f"{root}: no source-target pairs in {[s.folder.name for s in self.scenes]}")
+        nsrc = {len(src) for _, _, src in self.items}
+        if len(nsrc) != 1:
+            raise DatasetFolderError(f"{root}: pairs have different numbers of source views {sorted(nsrc)}")
+        first = self.scenes[0].intrinsics
+        self.width, self.height = image_size if image_size is not None else (first.width, first.height)
+
+    @property
+    def num_classes(self) -> int:
+        """Logits the model needs for the label set."""
+        return self.label_set.num_classes
+
+    @property
+    def num_sources(self) -> int:
+        return len(self.items[0][2])
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def set_epoch(self, epoch: int) -> None:
+        """Epoch of the pixel sampling (call before iterating a DataLoader over this dataset)."""
+        self.epoch = int(epoch)
+
+    def load_view(self, scene: _Scene, view: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, Intrinsics]:
+        """One view at the training resolution: rgb (H, W, 3) float32 [0, 1], class ids (H, W) int64,
+        planar depth (H, W) float32 metres, and its intrinsics."""
+        intr = scene.intrinsics
+        shape = (intr.height, intr.width)
+        name = f"{view:06d}.png"
+        rgb = images.read_rgb(scene.folder / "rgb" / name, shape)
+        inst = images.read_label16(scene.folder / "instance" / name, shape)
+        depth = images.read_depth(scene.folder / "depth" / name, shape, scene.depth_scale)
+        w, h = self.width, self.height
+        rgb = _resize_rgb(rgb, w, h).astype(np.float32) / 255.0
+        sem = classes_from_instances(_nearest_resize(inst, w, h), scene.class_table).astype(np.int64)
+        depth = _nearest_resize(depth, w, h)
+        return rgb, sem, depth, intr.resized(w, h)
+
+    def sample(self, index: int, epoch: int | None = None, include_full_target: bool | None = None) -> PairSample:
+        """Item ``index`` with the pixels drawn for ``epoch`` (default: the dataset's current epoch)."""
+        epoch = self.epoch if epoch is None else int(epoch)
+        full = self.include_full_target if include_full_target is None else include_full_target
+        si, target, sources = self.items[index]
+        scene = self.scenes[si]
+        rng = np.random.default_rng([self.seed, epoch, index])
+        H, W = self.height, self.width
+
+        t_rgb, t_sem, t_depth, t_intr = self.load_view(scene, target)
+        pix = sample_pixels(rng, H, W, self.rays_per_image)  # (R,)
+        tgt_uv = np.stack([pix % W + 0.5, pix // W + 0.5], -1)  # (R, 2)
+
+        views = [self.load_view(scene, s) for s in sources]
+        Rs, V = self.source_rays_per_image, len(sources)
+        s_uv, s_rgb, s_sem, s_depth = [], [], [], []
+        for rgb, sem, depth, _ in views:
+            p = sample_pixels(rng, H, W, Rs)  # (Rs,)
+            s_uv.append(np.stack([p % W + 0.5, p // W + 0.5], -1))
+            s_rgb.append(rgb.reshape(-1, 3)[p])
+            s_sem.append(sem.reshape(-1)[p])
+            s_depth.append(depth.reshape(-1)[p])
+
+        def t(a, dtype=torch.float32):
+            return torch.as_tensor(np.ascontiguousarray(a), dtype=dtype)
+
+        return PairSample(
+            src_rgb=t(np.stack([v[0] for v in views]).transpose(0, 3, 1, 2)),  # (V, 3, H, W)
+            src_K=t(np.stack([v[3].K for v in views])),
+            src_c2w=t(scene.c2w[list(sources)]),
+            tgt_K=t(t_intr.K),
+            tgt_c2w=t(scene.c2w[target]),
+            tgt_uv=t(tgt_uv),
+            tgt_rgb=t(t_rgb.reshape(-1, 3)[pix]),
+            tgt_sem=t(t_sem.reshape(-1)[pix], torch.int64),
+            tgt_depth=t(t_depth.reshape(-1)[pix]),
+            src_uv=t(np.concatenate(s_uv).reshape(V * Rs, 2)),
+            src_view=torch.arange(V).repeat_interleave(Rs),
+            src_ray_rgb=t(np.concatenate(s_rgb).reshape(V * Rs, 3)),
+            src_ray_sem=t(np.concatenate(s_sem).reshape(V * Rs), torch.int64),
+            src_ray_depth=t(np.concatenate(s_depth).reshape(V * Rs)),
+            tgt_rgb_full=t(t_rgb.transpose(2, 0, 1)) if full else None,
+            tgt_sem_full=t(t_sem, torch.int64) if full else None,
+            tgt_depth_full=t(t_depth) if full else None,
+            scene=scene.name,
+            target=int(target),
+            sources=tuple(int(s) for s in sources),
+        )
+
+    def __getitem__(self, index: int) -> PairSample:
+        return self.sample(index)

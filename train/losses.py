@@ -1,0 +1,121 @@
+"""The ViewSeg training objective (paper Sec. 3 + supplementary; facts in shared/notes/model-reference.md).
+
+For each rendering pass (coarse, and fine when the model has one)::
+
+    L_pass = MSE(rgb, target rays) + MSE(rgb, source-view rays)
+             + lambda * (CE(semantic logits, target rays) + CE(semantic logits, source-view rays))
+
+and ``L = L_coarse + L_fine``, lambda = 0.04. MSE is the mean over rays and channels of the squared error;
+CE is the mean per-ray cross-entropy over the rays whose label is not
+:data:`~viewseg.labelmaps.IGNORE_INDEX`. A batch whose rays are all ignored gives CE = 0 (the sum over no ray
+divided by max(count, 1)), never 0 / 0. Both are computed in float32 whatever the autocast dtype.
+Depth is not supervised (as in the paper).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+
+from viewseg.labelmaps import IGNORE_INDEX
+
+#: Weight of the semantic terms (paper: lambda = 0.04).
+SEMANTIC_WEIGHT = 0.04
+
+
+@dataclass
+class LossTerms:
+    """Result of :func:`viewseg_loss`: the total to back-propagate and every term as a float for logging.
+
+    The ``fine_*`` terms are None when the model has no fine pass. Unweighted: ``total`` is
+    ``sum over passes of rgb_target + rgb_source + semantic_weight * (sem_target + sem_source)``.
+    """
+
+    total: torch.Tensor
+    """0-dim float32 tensor with the graph (call ``.backward()`` on it)."""
+    coarse_rgb_target: float
+    """Coarse pass, MSE of the target-ray colours."""
+    coarse_rgb_source: float
+    """Coarse pass, MSE of the source-view-ray colours (0 without source rays)."""
+    coarse_sem_target: float
+    """Coarse pass, cross-entropy of the target rays (0 when all are ignored)."""
+    coarse_sem_source: float
+    """Coarse pass, cross-entropy of the source-view rays."""
+    fine_rgb_target: float | None = None
+    """Fine pass terms (None without a fine pass)."""
+    fine_rgb_source: float | None = None
+    fine_sem_target: float | None = None
+    fine_sem_source: float | None = None
+
+    def as_dict(self) -> dict[str, float]:
+        """``{"total": .., "coarse_rgb_target": .., ...}`` without the absent (None) terms."""
+        out = {"total": float(self.total.detach())}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if f.name != "total" and v is not None:
+                out[f.name] = v
+        return out
+
+
+def masked_cross_entropy(logits: torch.Tensor, labels: torch.Tensor, ignore_index: int = IGNORE_INDEX) -> torch.Tensor:
+    """Mean cross-entropy over the non-ignored rays; 0 (with a graph) when every ray is ignored.
+
+    Args:
+        logits: (..., K) raw (volume-rendered) class scores.
+        labels: (...) int64 class ids in 0..K-1 or ``ignore_index``.
+    """
+    logits = logits.reshape(-1, logits.shape[-1]).float()
+    labels = labels.reshape(-1)
+    per_ray = F.cross_entropy(logits, labels, ignore_index=ignore_index, reduction="sum")
+    count = (labels != ignore_index).sum().clamp(min=1)
+    return per_ray / count
+
+
+def _mse(pred: torch.Tensor, true: torch.Tensor) -> torch.Tensor:
+    if pred.numel() == 0:
+        return pred.float().sum() * 0.0
+    return F.mse_loss(pred.float(), true.float())
+
+
+def _pass_terms(out, n_target: int, tgt_rgb, tgt_sem, src_rgb, src_sem) -> tuple[torch.Tensor, ...]:
+    """(rgb_target, rgb_source, sem_target, sem_source) of one pass whose rays are target then source rays."""
+    rgb, logits = out.rgb, out.semantic_logits  # (B, R_t + R_s, 3), (B, R_t + R_s, K)
+    return (
+        _mse(rgb[:, :n_target], tgt_rgb),
+        _mse(rgb[:, n_target:], src_rgb),
+        masked_cross_entropy(logits[:, :n_target], tgt_sem),
+        masked_cross_entropy(logits[:, n_target:], src_sem),
+    )
+
+
+def viewseg_loss(result, tgt_rgb: torch.Tensor, tgt_sem: torch.Tensor, src_rgb: torch.Tensor,
+                 src_sem: torch.Tensor, semantic_weight: float = SEMANTIC_WEIGHT) -> LossTerms:
+    """The ViewSeg loss of one model call whose rays are the target rays followed by the source-view rays.
+
+    Args:
+        result: the model's ``RenderResult`` (``.coarse``, ``.fine`` or None; each with ``rgb (B, R, 3)`` and
+            ``semantic_logits (B, R, K)``), R = R_t + R_s rays in that order.
+        tgt_rgb: (B, R_t, 3) true colours of the target rays, [0, 1].
+        tgt_sem: (B, R_t) int64 true classes of the target rays (255 = ignore).
+        src_rgb: (B, R_s, 3) true colours of the source-view rays (R_s may be 0).
+        src_sem: (B, R_s) int64 true classes of the source-view rays.
+        semantic_weight: lambda.
+    """
+    n_target = tgt_rgb.shape[1]
+    if result.coarse.rgb.shape[1] != n_target + src_rgb.shape[1]:
+        raise ValueError(f"model returned {result.coarse.rgb.shape[1]} rays, expected {n_target} target + "
+                         f"{src_rgb.shape[1]} source rays")
+    passes = [("coarse", result.coarse)] + ([("fine", result.fine)] if result.fine is not None else [])
+    total = None
+    values: dict[str, float] = {}
+    for name, out in passes:
+        rgb_t, rgb_s, sem_t, sem_s = _pass_terms(out, n_target, tgt_rgb, tgt_sem, src_rgb, src_sem)
+        part = rgb_t + rgb_s + semantic_weight * (sem_t + sem_s)
+        total = part if total is None else total + part
+        terms = {"rgb_target": rgb_t, "rgb_source": rgb_s, "sem_target": sem_t, "sem_source": sem_s}
+        for k, v in terms.items():
+            values[f"{name}_{k}"] = float(v.detach())
+    return LossTerms(total=total, **values)
