@@ -8,6 +8,10 @@
 PYTHON   ?= python3
 VENV     ?= .venv
 DEMO_OUT ?= outputs/demo
+# Demo sizes, chosen so the whole demo fits in 30 minutes on 2 CPU cores (raise them on a GPU).
+DEMO_PRETRAIN_STEPS ?= 150
+DEMO_FINETUNE_STEPS ?= 100
+DEMO_EVAL_PAIRS     ?= 8
 BIN      := $(VENV)/bin
 STAMP    := $(VENV)/.viewseg-installed
 
@@ -41,9 +45,21 @@ test: install
 demo: install
 	$(BIN)/viewseg-synth --out $(DEMO_OUT)/scenes --num-scenes 6 --seed 0
 	$(BIN)/viewseg-render $(DEMO_OUT)/scenes --out $(DEMO_OUT)/dataset --width 320 --height 240 --views 40 --workers 2
+	@# pre-train on three rooms, fine-tune from that checkpoint on two others, hold the last one out
+	$(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_000 synth_001 synth_002 \
+	    --out $(DEMO_OUT)/runs/pretrain --preset cpu-small --steps $(DEMO_PRETRAIN_STEPS) --resume \
+	    --set optim.preview_every=$(DEMO_PRETRAIN_STEPS) --set optim.checkpoint_every=50
+	$(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_003 synth_004 \
+	    --out $(DEMO_OUT)/runs/finetune --preset cpu-small --steps $(DEMO_FINETUNE_STEPS) --resume \
+	    --init-from $(DEMO_OUT)/runs/pretrain --set optim.preview_every=$(DEMO_FINETUNE_STEPS) --set optim.checkpoint_every=50
+	@for run in pretrain finetune; do \
+	  $(BIN)/viewseg-eval $(DEMO_OUT)/runs/$$run $(DEMO_OUT)/dataset --scenes synth_005 --max-pairs $(DEMO_EVAL_PAIRS) \
+	    --width 64 --height 48 --out $(DEMO_OUT)/results/$$run-heldout || exit 1; done
 	@echo "demo outputs in $(DEMO_OUT)/:"
 	@echo "  scenes/synth_*/preview.png         each generated room (top-down cutaway and a corner view)"
 	@echo "  dataset/synth_*/contact_sheet.png  rendered views: RGB | semantic classes | depth"
+	@echo "  runs/{pretrain,finetune}/          config.yaml, checkpoints/, logs/ (TensorBoard), metrics.jsonl, previews/"
+	@echo "  results/*-heldout/metrics.md       metrics on the held-out room synth_005"
 
 clean-demo:
 	rm -rf $(DEMO_OUT)

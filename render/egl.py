@@ -57,6 +57,19 @@ void main() {
 """
 
 
+def _preload_triton() -> None:
+    """Import triton (bundled with CUDA builds of torch) before Mesa's EGL loads its LLVM.
+
+    Measured here: a process that creates an llvmpipe EGL context and afterwards imports triton (which torch,
+    torchvision and segmentation_models_pytorch do when the model is built) dies with a segmentation fault;
+    the other order works. Rendering and training in one process (tests, notebooks) then just work.
+    """
+    import importlib.util
+
+    if importlib.util.find_spec("triton") is not None:
+        import triton  # noqa: F401
+
+
 def set_egl_platform() -> None:
     """Select PyOpenGL's EGL platform unless the user chose one; must run before OpenGL is imported."""
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
@@ -104,6 +117,7 @@ class EGLRenderer:
 
     def __init__(self, device: int | None = None, znear: float = 0.01, zfar: float = 100.0):
         set_egl_platform()
+        _preload_triton()
         from pyrender.platforms import egl
 
         if device is None and os.environ.get("EGL_DEVICE_ID"):

@@ -1,0 +1,76 @@
+"""``viewseg-eval``: semantic and depth metrics of a checkpoint on a rendered dataset."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="viewseg-eval",
+        description="Evaluate a ViewSeg checkpoint on the source-target pairs of a dataset written by "
+                    "viewseg-render: each target view is predicted from its source views only. Writes "
+                    "metrics.json and metrics.md (the paper's column order, per-class IoU).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("checkpoint", help="checkpoint file or training run folder (uses checkpoints/last.ckpt)")
+    p.add_argument("dataset", help="dataset folder (one sub-folder per scene) or one scene folder")
+    p.add_argument("--scenes", nargs="+", default=None, metavar="NAME", help="only these scenes of the dataset")
+    p.add_argument("--out", type=Path, default=None,
+                   help="report folder (default: <run folder>/eval/<dataset name>[-noiseA])")
+    p.add_argument("--save-predictions", type=Path, default=None, metavar="DIR",
+                   help="also write each target's predicted class ids (uint8 PNG) and depth (uint16 mm PNG)")
+    p.add_argument("--camera-noise-deg", type=float, default=0.0,
+                   help="perturb each source camera's rotation by U[-A, A] deg about its X, Y, Z axes")
+    p.add_argument("--camera-noise-translation", type=float, default=0.0,
+                   help="also shift each source camera by U[-T, T] m along its axes")
+    p.add_argument("--noise-seed", type=int, default=0, help="seed of the camera noise (same noise for every model)")
+    p.add_argument("--label-set", default=None, help="label set (default: the training run's)")
+    p.add_argument("--width", type=int, default=None, help="evaluation width (default: the training run's)")
+    p.add_argument("--height", type=int, default=None, help="evaluation height (default: the training run's)")
+    p.add_argument("--max-pairs", type=int, default=None, help="evaluate only the first N pairs")
+    p.add_argument("--device", default="auto", help="cpu, cuda, cuda:1 ... or auto")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def resolve_device(name: str):
+    import torch
+
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from viewseg.eval.evaluate import eval_dataset, evaluate, load_model, write_report
+    from viewseg.eval.metrics import markdown_table
+    from viewseg.eval.noise import CameraNoise
+    from viewseg.train.checkpoint import CheckpointError, resolve_checkpoint
+
+    try:
+        ckpt_path = resolve_checkpoint(args.checkpoint)
+        model, run_cfg = load_model(ckpt_path, resolve_device(args.device))
+    except CheckpointError as e:
+        print(f"viewseg-eval: {e}", file=sys.stderr)
+        return 2
+    size = None
+    if args.width or args.height:
+        size = (args.width or run_cfg["data"]["width"], args.height or run_cfg["data"]["height"])
+    ds = eval_dataset(args.dataset, run_cfg, args.scenes, args.label_set, size, args.max_pairs)
+    noise = CameraNoise(args.camera_noise_deg, args.camera_noise_translation, args.noise_seed)
+    result = evaluate(model, ds, noise, args.save_predictions, progress=not args.no_progress)
+    run_dir = ckpt_path.parent.parent if ckpt_path.parent.name == "checkpoints" else ckpt_path.parent
+    suffix = f"-noise{args.camera_noise_deg:g}" if args.camera_noise_deg else ""
+    out = args.out or run_dir / "eval" / f"{Path(args.dataset).resolve().name}{suffix}"
+    js, md = write_report(result, out, run_dir.name)
+    print(markdown_table({run_dir.name: (result.semantic, result.depth)}))
+    print(f"wrote {js} and {md}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,128 @@
+"""Evaluate a trained ViewSeg checkpoint on a rendered dataset: every pair's target view, predicted whole.
+
+For each pair the model sees only the 4 source views (optionally with noisy cameras, :mod:`.noise`) and renders
+the target camera; the prediction is compared with the target's true classes and planar depth
+(:mod:`.metrics`). Predictions can be saved in the dataset's encodings.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from viewseg.eval.metrics import DepthAccumulator, DepthMetrics, SemanticConfusion, SemanticMetrics
+from viewseg.eval.noise import CameraNoise, perturb_sources
+from viewseg.labelmaps import get_label_set
+from viewseg.render import images
+
+
+@dataclass
+class EvalResult:
+    """Metrics of one model on one dataset (at one camera-noise level)."""
+
+    semantic: SemanticMetrics
+    depth: DepthMetrics
+    num_pairs: int
+    label_set: str
+    camera_noise_deg: float
+    predictions: list[dict] = field(default_factory=list)
+    """Per saved prediction: scene, target, sources and file paths (with ``save_dir``)."""
+
+    def to_dict(self) -> dict:
+        return {"num_pairs": self.num_pairs, "label_set": self.label_set, "camera_noise_deg": self.camera_noise_deg,
+                "semantic": self.semantic.to_dict(), "depth": self.depth.to_dict()}
+
+
+def load_model(checkpoint: str | Path, device: str | torch.device = "cpu"):
+    """The model of a training checkpoint (file or run folder), in eval mode, and the run's config dict.
+
+    Weights come from the checkpoint, so the encoder is built without downloading pretrained weights.
+    """
+    from viewseg.model import ModelConfig, ViewSeg
+    from viewseg.train.checkpoint import load_checkpoint
+
+    ckpt = load_checkpoint(checkpoint)
+    mcfg = dict(ckpt.config["model"], encoder_weights=None)
+    model = ViewSeg(ModelConfig(**mcfg))
+    model.load_state_dict(ckpt.model)
+    return model.to(device).eval(), ckpt.config
+
+
+def evaluate(model, dataset, noise: CameraNoise | None = None, save_dir: str | Path | None = None,
+             chunk: int = 4096, progress: bool = True) -> EvalResult:
+    """Metrics of ``model`` over every pair of ``dataset`` (a :class:`viewseg.train.ViewSegDataset`).
+
+    ``noise`` perturbs the source cameras only, keyed by ``"scene:target"`` so that every model sees the same
+    noise for the same pair. With ``save_dir``: ``<scene>/semantic/<target>.png`` (uint8 class ids, 255 never
+    predicted) and ``<scene>/depth/<target>.png`` (uint16 mm) plus ``predictions.json`` listing each pair.
+    """
+    from tqdm import tqdm
+
+    from viewseg.model import render_image
+
+    ls = dataset.label_set
+    sem_acc = SemanticConfusion(ls.num_classes)
+    depth_acc = DepthAccumulator()
+    preds: list[dict] = []
+    save = Path(save_dir) if save_dir is not None else None
+    for i in tqdm(range(len(dataset)), desc="evaluate", unit="pair", disable=not progress, leave=False):
+        s = dataset.sample(i, epoch=0, include_full_target=True)
+        src_c2w = s.src_c2w
+        if noise is not None and noise.rotation_deg + noise.translation_m > 0:
+            src_c2w = perturb_sources(src_c2w, noise, key=f"{s.scene}:{s.target}")
+        out = render_image(model, s.src_rgb, s.src_K, src_c2w, s.tgt_K, s.tgt_c2w, dataset.height, dataset.width,
+                           chunk=chunk)
+        pred_sem = out.semantic.cpu().numpy()  # (H, W)
+        pred_depth = out.depth.float().cpu().numpy()  # (H, W) metres
+        gt_sem = s.tgt_sem_full.numpy()
+        sem_acc.update(pred_sem, gt_sem)
+        depth_acc.update(pred_depth, s.tgt_depth_full.numpy(), gt_sem, stuff_ids=ls.stuff_ids)
+        if save is not None:
+            (save / s.scene / "semantic").mkdir(parents=True, exist_ok=True)
+            (save / s.scene / "depth").mkdir(parents=True, exist_ok=True)
+            sem_path = save / s.scene / "semantic" / f"{s.target:06d}.png"
+            depth_path = save / s.scene / "depth" / f"{s.target:06d}.png"
+            images.write_label8(sem_path, pred_sem)
+            images.write_depth(depth_path, pred_depth)
+            preds.append({"scene": s.scene, "target": s.target, "sources": list(s.sources),
+                          "semantic": str(sem_path.relative_to(save)), "depth": str(depth_path.relative_to(save))})
+    if save is not None:
+        doc = {"label_set": ls.name, "depth_scale": images.DEPTH_SCALE, "width": dataset.width,
+               "height": dataset.height, "predictions": preds}
+        (save / "predictions.json").write_text(json.dumps(doc, indent=1) + "\n")
+    return EvalResult(sem_acc.compute(ls.stuff_ids, ls.class_names), depth_acc.compute(), len(dataset), ls.name,
+                      0.0 if noise is None else float(noise.rotation_deg), preds)
+
+
+def eval_dataset(data: str | Path, run_config: dict, scenes=None, label_set: str | None = None,
+                 size: tuple[int, int] | None = None, max_pairs: int | None = None):
+    """The evaluation dataset, at the training run's label set and resolution unless given."""
+    from viewseg.train.data import ViewSegDataset
+
+    d = run_config["data"]
+    ls = get_label_set(label_set or d["label_set"])
+    W, H = size if size is not None else (d["width"], d["height"])
+    return ViewSegDataset(data, scenes=scenes, label_set=ls.name, image_size=(W, H), rays_per_image=1,
+                          source_rays_per_image=0, include_full_target=True, max_pairs=max_pairs)
+
+
+def write_report(result: EvalResult, out_dir: str | Path, name: str) -> tuple[Path, Path]:
+    """``metrics.json`` and ``metrics.md`` (paper column order + the pACC/mACC note + per-class IoU)."""
+    from viewseg.eval.metrics import PACC_MACC_NOTE, markdown_table
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    js = out / "metrics.json"
+    js.write_text(json.dumps({"model": name, **result.to_dict()}, indent=1) + "\n")
+    md = out / "metrics.md"
+    lines = [f"# {name}: {result.num_pairs} pairs, label set {result.label_set}, "
+             f"camera noise {result.camera_noise_deg:g} deg", "",
+             markdown_table({name: (result.semantic, result.depth)}), "", PACC_MACC_NOTE, "",
+             "| class | IoU |", "|---|---|"]
+    lines += [f"| {c} | {v:.1f} |" for c, v in result.semantic.per_class_iou.items() if v == v]
+    md.write_text("\n".join(lines) + "\n")
+    return js, md
