@@ -23,3 +23,16 @@ def tiny_scenes_dir(tmp_path_factory):
 @pytest.fixture(scope="session")
 def tiny_scene_dir(tiny_scenes_dir):
     return sorted(p for p in tiny_scenes_dir.iterdir() if p.is_dir())[0]
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset_dir(tiny_scenes_dir, tmp_path_factory):
+    """The two tiny scenes rendered by viewseg-render's writer at 64x48, 12 views each (label set nyu40)."""
+    from viewseg.render.dataset import RenderConfig, render_scene
+    from viewseg.trajectories.circle import CircleConfig
+
+    root = tmp_path_factory.mktemp("tiny_dataset")
+    cfg = RenderConfig(width=64, height=48, circle=CircleConfig(num_views=12))
+    for scene in sorted(p for p in tiny_scenes_dir.iterdir() if p.is_dir()):
+        render_scene(scene, root / scene.name, cfg, progress=False)
+    return root
