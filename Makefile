@@ -9,9 +9,9 @@ PYTHON   ?= python3
 VENV     ?= .venv
 DEMO_OUT ?= outputs/demo
 # Demo sizes, chosen so the whole demo fits in 30 minutes on 2 CPU cores (raise them on a GPU).
-DEMO_PRETRAIN_STEPS ?= 150
-DEMO_FINETUNE_STEPS ?= 100
-DEMO_EVAL_PAIRS     ?= 8
+DEMO_PRETRAIN_STEPS ?= 80
+DEMO_FINETUNE_STEPS ?= 60
+DEMO_EVAL_PAIRS     ?= 6
 BIN      := $(VENV)/bin
 STAMP    := $(VENV)/.viewseg-installed
 
@@ -48,10 +48,10 @@ demo: install
 	@# pre-train on three rooms, fine-tune from that checkpoint on two others, hold the last one out
 	$(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_000 synth_001 synth_002 \
 	    --out $(DEMO_OUT)/runs/pretrain --preset cpu-small --steps $(DEMO_PRETRAIN_STEPS) --resume \
-	    --set optim.preview_every=$(DEMO_PRETRAIN_STEPS) --set optim.checkpoint_every=50
+	    --set optim.preview_every=$(DEMO_PRETRAIN_STEPS) --set optim.checkpoint_every=20
 	$(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_003 synth_004 \
 	    --out $(DEMO_OUT)/runs/finetune --preset cpu-small --steps $(DEMO_FINETUNE_STEPS) --resume \
-	    --init-from $(DEMO_OUT)/runs/pretrain --set optim.preview_every=$(DEMO_FINETUNE_STEPS) --set optim.checkpoint_every=50
+	    --init-from $(DEMO_OUT)/runs/pretrain --set optim.preview_every=$(DEMO_FINETUNE_STEPS) --set optim.checkpoint_every=20
 	@for run in pretrain finetune; do \
 	  $(BIN)/viewseg-eval $(DEMO_OUT)/runs/$$run $(DEMO_OUT)/dataset --scenes synth_005 --max-pairs $(DEMO_EVAL_PAIRS) \
 	    --width 64 --height 48 --out $(DEMO_OUT)/results/$$run-heldout || exit 1; done
