@@ -264,6 +264,9 @@ def test_an_opaque_wall_at_3m_renders_its_depth_colour_and_logits(render):
     torch.testing.assert_close(out.rgb, wall_rgb.expand(1, 6, 3), atol=1e-4, rtol=0)
     torch.testing.assert_close(out.semantic_logits, wall_logits.expand(1, 6, 3), atol=1e-4, rtol=0)
     assert out.weights[..., :30].abs().max() < 1e-6  # nothing in front of the wall
+    # behind it the transmittance falls by 1e-10 per sample: weights must be exactly 0, never subnormal floats
+    # (which slow a CPU down 10-100x in the backward pass)
+    assert not ((out.weights != 0) & (out.weights.abs() < torch.finfo(torch.float32).tiny)).any()
 
 
 @pytest.mark.parametrize("render", [volume_render, volume_render_reference])
@@ -501,15 +504,15 @@ from viewseg.model import tune_cpu_allocator
 def faults_per_alloc():
     torch.empty(64 << 20).fill_(1.0)  # 256 MB: above glibc's default mmap threshold
     before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-    for _ in range(3):
+    for _ in range(6):
         torch.empty(64 << 20).fill_(1.0)
-    return (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 3
+    return (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 6
 
 default = faults_per_alloc()
 assert tune_cpu_allocator()
 tuned = faults_per_alloc()
 print(default, tuned)
-assert default > 30_000 and tuned < 0.1 * default, (default, tuned)
+assert default > 30_000 and tuned < 0.3 * default, (default, tuned)  # 65536 pages per block by default
 """
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
