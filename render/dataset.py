@@ -232,6 +232,12 @@ def render_scene(scene_dir: str | Path, out_dir: str | Path, cfg: RenderConfig, 
 
     scene_dir, out = Path(scene_dir), Path(out_dir)
     label_set = get_label_set(cfg.label_set)
+    settings = {"format_version": FORMAT_VERSION, "source": str(scene_dir.resolve()), **cfg.to_dict()}
+    state = _check_existing(out, settings)
+    if state == "complete":  # nothing to do: skip loading the mesh and planning the trajectory
+        num_views = json.loads((out / "manifest.json").read_text())["num_views"]
+        pairs = pairs_from_json((out / "pairs.json").read_text())
+        return SceneRenderResult(scene_dir.name, out, num_views, 0, len(pairs), "complete")
     mesh, info = load_semantic_mesh(scene_dir)
     rmesh = RenderMesh.from_mesh(mesh)
     if int(rmesh.tri_instance.max()) > 65535:
@@ -241,11 +247,6 @@ def render_scene(scene_dir: str | Path, out_dir: str | Path, cfg: RenderConfig, 
     traj = circle_trajectory(rmesh, intr, cfg.circle, name=str(scene_dir))
     c2w_all = traj.c2w_opencv  # (N, 4, 4)
 
-    settings = {"format_version": FORMAT_VERSION, "source": str(scene_dir.resolve()), **cfg.to_dict()}
-    state = _check_existing(out, settings)
-    if state == "complete":
-        pairs = pairs_from_json((out / "pairs.json").read_text())
-        return SceneRenderResult(scene_dir.name, out, len(c2w_all), 0, len(pairs), "complete")
 
     own_renderer = renderer is None
     renderer = renderer or make_renderer(cfg.backend)
