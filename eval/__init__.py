@@ -5,8 +5,8 @@
   ViewSeg's IoU^T / IoU^S); :class:`DepthAccumulator` pools depth errors over every valid pixel and computes
   :class:`DepthMetrics` (L1, Rel, delta < 1.25^k, each also on things and stuff); :func:`markdown_table` prints
   results in the paper's column order.
-- :mod:`.noise`: :class:`CameraNoise` and :func:`perturb_sources` / :func:`perturb_batch`, the paper's noisy
-  source cameras (rotation about each camera's own X, Y, Z axes, deterministic per seed and key, numpy or torch).
+- :class:`CameraNoise` and :func:`perturb_sources` / :func:`perturb_batch` (defined in
+  :mod:`viewseg.trajectories.noise`, since training uses them too): the paper's noisy source cameras.
 
 Typical use::
 
@@ -38,7 +38,7 @@ from .metrics import (
     markdown_row,
     markdown_table,
 )
-from .noise import (
+from viewseg.trajectories.noise import (  # re-exported: evaluation's noisy cameras
     CameraNoise,
     CameraPerturbation,
     draw_angles,

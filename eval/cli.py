@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from viewseg.eval.evaluate import eval_dataset, evaluate, load_model, write_report
     from viewseg.eval.metrics import markdown_table
-    from viewseg.eval.noise import CameraNoise
+    from viewseg.trajectories.noise import CameraNoise
     from viewseg.train.checkpoint import CheckpointError, resolve_checkpoint
 
     try:

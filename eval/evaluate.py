@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from viewseg.eval.metrics import DepthAccumulator, DepthMetrics, SemanticConfusion, SemanticMetrics
-from viewseg.eval.noise import CameraNoise, perturb_sources
+from viewseg.trajectories.noise import CameraNoise, perturb_sources
 from viewseg.labelmaps import get_label_set
 from viewseg.render import images
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from viewseg.eval.noise import (
+from viewseg.trajectories.noise import (
     CameraNoise,
     draw_angles,
     draw_noise,

@@ -44,8 +44,9 @@ from viewseg.train.checkpoint import CheckpointError, save_checkpoint
 from viewseg.train.cli import build_parser
 from viewseg.train.cli import main as train_main
 from viewseg.train.config import config_keys, field_docs, validate
-from viewseg.train.trainer import ResumableSampler, make_rays
-from viewseg.trajectories.camera import Intrinsics, project_points
+from viewseg.train.trainer import ResumableSampler, camera_noise, make_rays, noisy_sources
+from viewseg.trajectories.noise import CameraNoise, max_rotation_deg, perturb_sources
+from viewseg.trajectories.camera import Intrinsics, project_points, rotation_angle_deg
 
 ONE_THREAD = ["--set", "cpu_threads=1"]
 
@@ -336,7 +337,7 @@ def resumed_runs(tiny_dataset_dir, tmp_path_factory):
     """cpu-tiny for 4 steps straight, and for 2 steps then --resume to 4 (checkpoint every 2 steps)."""
     root = tmp_path_factory.mktemp("resume")
     common = ["--data", str(tiny_dataset_dir), "--preset", "cpu-tiny", "--no-progress", *ONE_THREAD,
-              "--set", "optim.preview_every=0"]
+              "--set", "optim.preview_every=0", "--camera-noise-deg", "10"]  # resuming must redraw the same noise
     assert train_main([*common, "--out", str(root / "straight"), "--steps", "4", "--set", "optim.keep_every=2"]) == 0
     assert train_main([*common, "--out", str(root / "split"), "--steps", "2"]) == 0
     assert train_main([*common, "--out", str(root / "split"), "--steps", "4", "--resume"]) == 0
@@ -361,6 +362,36 @@ def test_resume_is_bitwise_identical(resumed_runs):
     b = [json.loads(x) for x in (resumed_runs[1] / "metrics.jsonl").read_text().splitlines()]
     assert [r["step"] for r in b] == [1, 2, 3, 4]
     assert [r["loss"] for r in a] == [r["loss"] for r in b]
+
+
+def test_noisy_sources_perturb_only_source_rotations(tiny_dataset_dir):
+    ds = ViewSegDataset(tiny_dataset_dir, image_size=(64, 48), rays_per_image=6, source_rays_per_image=3)
+    b = collate_pairs([ds[0], ds[1]])
+    noise = CameraNoise(10.0, 0.0, seed=3)
+    n1, n2 = noisy_sources(b, noise, step=5), noisy_sources(b, noise, step=5)
+    assert torch.equal(n1.src_c2w, n2.src_c2w)  # a resumed run redraws the same noise
+    assert not torch.equal(noisy_sources(b, noise, step=6).src_c2w, n1.src_c2w)  # fresh noise every step
+    assert not torch.equal(noisy_sources(b, noise, step=5, rank=1).src_c2w, n1.src_c2w)
+    assert torch.equal(n1.tgt_c2w, b.tgt_c2w) and torch.equal(n1.src_rgb, b.src_rgb) and torch.equal(n1.tgt_K, b.tgt_K)
+    assert torch.allclose(n1.src_c2w[..., :3, 3], b.src_c2w[..., :3, 3])  # rotation only: centres unchanged
+    for i in range(2):  # item b's noise does not depend on the batch
+        assert torch.allclose(n1.src_c2w[i], perturb_sources(b.src_c2w[i], noise, ("train", 5, 0, i)))
+        for v in range(b.src_c2w.shape[1]):
+            ang = rotation_angle_deg(b.src_c2w[i, v, :3, :3].double().numpy(), n1.src_c2w[i, v, :3, :3].double().numpy())
+            assert 0.0 < ang <= max_rotation_deg(10.0) + 1e-3
+    assert camera_noise(PRESETS["cpu-tiny"]) is None
+
+
+def test_camera_noise_reaches_training(tiny_dataset_dir, tmp_path):
+    common = ["--data", str(tiny_dataset_dir), "--preset", "cpu-tiny", "--no-progress", "--steps", "1", *ONE_THREAD,
+              "--set", "optim.preview_every=0", "--set", "optim.log_every=1"]
+    assert train_main([*common, "--out", str(tmp_path / "clean")]) == 0
+    assert train_main([*common, "--out", str(tmp_path / "noisy"), "--camera-noise-deg", "10"]) == 0
+    cfg = config_from_yaml((tmp_path / "noisy" / "config.yaml").read_text())
+    assert cfg.data.camera_noise_deg == 10.0 and camera_noise(cfg) == CameraNoise(10.0, 0.0, cfg.optim.seed)
+    loss = {r: json.loads((tmp_path / r / "metrics.jsonl").read_text().splitlines()[0])["loss"] for r in ("clean", "noisy")}
+    assert loss["clean"] != loss["noisy"]  # same data, pixels and init: only the source poses differ
+    assert train_main([*common, "--out", str(tmp_path / "bad"), "--camera-noise-deg", "-1"]) == 2
 
 
 def test_checkpoint_loads_without_pickle(resumed_runs, monkeypatch):

@@ -53,6 +53,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="initialise the model weights from a checkpoint file or run folder (fine-tuning: step, "
                         "optimizer and RNG start fresh); a semantic head with another class count is "
                         "re-initialised, any other shape mismatch is an error")
+    p.add_argument("--camera-noise-deg", type=float, default=None, metavar="A",
+                   help="noise-aware training: perturb every source camera's rotation by U[-A, A] deg about its "
+                        "X, Y, Z axes at every step (the paper: 10; same as --set data.camera_noise_deg=A)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override one config value, e.g. --set optim.lr=1e-4 --set model.n_fine=0; VALUE is "
                         "YAML (null, true, [a, b]) and checked against the field's type; repeatable")
@@ -101,6 +104,8 @@ def resolve_config(args: argparse.Namespace):
     cfg.out_dir = str(args.out)
     if args.steps is not None:
         cfg.optim.steps = args.steps
+    if args.camera_noise_deg is not None:
+        cfg.data.camera_noise_deg = float(args.camera_noise_deg)
     cfg = apply_overrides(cfg, args.overrides)
     if not cfg.data.root:
         raise ConfigError("no dataset: pass --data DIR")

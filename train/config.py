@@ -50,6 +50,12 @@ class DataConfig:
     """Use only the first ``max_pairs`` source-target pairs (scene by scene, file order); None = all."""
     num_workers: int = 0
     """DataLoader worker processes per training process (0 = load in the training process)."""
+    camera_noise_deg: float = 0.0
+    """Noise-aware training (the paper's noisy-camera experiment: 10): every step perturbs each source camera's
+    rotation by angles drawn from U[-a, a] degrees about its own X, Y, Z axes (viewseg.trajectories.noise); the
+    target camera stays exact. 0 = exact cameras."""
+    camera_noise_translation: float = 0.0
+    """Also shift each source camera centre by U[-t, t] metres along its own axes during training (0 = off)."""
 
 
 @dataclass
@@ -334,6 +340,9 @@ def validate(cfg: TrainConfig) -> None:
                           f"{IMAGE_MULTIPLE} (the encoder's output stride)")
     if d.rays_per_image < 1 or d.source_rays_per_image < 0 or d.num_workers < 0:
         raise ConfigError("need data.rays_per_image >= 1, data.source_rays_per_image >= 0, data.num_workers >= 0")
+    if not (0.0 <= d.camera_noise_deg <= 180.0) or not (0.0 <= d.camera_noise_translation < float("inf")):
+        raise ConfigError(f"need 0 <= data.camera_noise_deg <= 180 and data.camera_noise_translation >= 0 "
+                          f"(got {d.camera_noise_deg}, {d.camera_noise_translation})")
     if o.steps < 0 or o.batch_size < 1 or o.lr <= 0:
         raise ConfigError(f"need optim.steps >= 0, optim.batch_size >= 1, optim.lr > 0 "
                           f"(got {o.steps}, {o.batch_size}, {o.lr})")

@@ -4,6 +4,12 @@ One step (:func:`forward_loss`): build the target rays and the rays on every sou
 render them all in ONE model call (the model encodes the source views once per call), then the ViewSeg loss
 (:mod:`viewseg.train.losses`), backward and an Adam step.
 
+Noise-aware training (``data.camera_noise_deg`` > 0, :func:`noisy_sources`): before the step, every source
+camera of the batch is perturbed as in :mod:`viewseg.trajectories.noise`, with a key made of the step, the
+process rank and the item, so the noise is fresh at every step, the same in a resumed run, and independent of
+the data order. The model then only knows the noisy poses: features are projected with them and the source-view
+rays start from them (as with real noisy poses, whose true values are unknown); the target camera stays exact.
+
 Devices: ``auto`` takes CUDA when present, with mixed precision (``torch.autocast``, bf16 when the GPU supports
 it, else fp16 with a GradScaler). Under ``torchrun`` (WORLD_SIZE > 1) every process trains a
 DistributedDataParallel replica on its shard of the pairs (DistributedSampler; gloo on CPU, nccl on CUDA) and
@@ -39,6 +45,7 @@ from viewseg.labelmaps import colorize
 from viewseg.model import Rays, ViewSeg, rays_for_pixels, render_image
 from viewseg.render import images
 from viewseg.scenes.ply import atomic_write
+from viewseg.trajectories.noise import CameraNoise, perturb_batch
 
 from . import checkpoint as ckpt_io
 from .config import TrainConfig, config_to_yaml, validate
@@ -142,6 +149,23 @@ def make_rays(batch: PairSample) -> Rays:
                             batch.src_uv.reshape(B * V, Rs, 2))  # (B*V, Rs)
         parts.append(Rays(r.origins.reshape(B, V * Rs, 3), r.dirs.reshape(B, V * Rs, 3)))
     return Rays.cat(parts)
+
+
+def camera_noise(cfg: TrainConfig) -> CameraNoise | None:
+    """The training run's source-camera noise (seeded with ``optim.seed``), or None without noise."""
+    d = cfg.data
+    if d.camera_noise_deg <= 0 and d.camera_noise_translation <= 0:
+        return None
+    return CameraNoise(d.camera_noise_deg, d.camera_noise_translation, cfg.optim.seed)
+
+
+def noisy_sources(batch: PairSample, noise: CameraNoise, step: int, rank: int = 0) -> PairSample:
+    """The batch with perturbed source cameras for optimiser step ``step`` (0-based) of process ``rank``.
+
+    Item b uses the key ``("train", step, rank, b)``; ``batch.src_c2w`` (B, V, 4, 4) is replaced, nothing else.
+    """
+    keys = [("train", int(step), int(rank), b) for b in range(batch.src_c2w.shape[0])]
+    return dataclasses.replace(batch, src_c2w=perturb_batch(batch.src_c2w, noise, keys))  # (B, V, 4, 4)
 
 
 def forward_loss(model: torch.nn.Module, batch: PairSample, semantic_weight: float,
@@ -300,7 +324,9 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
     log(f"viewseg-train: {len(dataset)} pairs from {len(dataset.scenes)} scene(s) at {d.width}x{d.height}, "
         f"{n_params / 1e6:.2f} M parameters, device {device}"
         f"{', ' + str(ac_dtype).removeprefix('torch.') + ' autocast' if ac_dtype else ''}, "
-        f"{info.world_size} process(es), steps {step} -> {o.steps}")
+        f"{info.world_size} process(es), steps {step} -> {o.steps}"
+        + (f", source-camera noise {d.camera_noise_deg:g} deg / {d.camera_noise_translation:g} m" if
+           d.camera_noise_deg or d.camera_noise_translation else ""))
 
     def loader_for(ep: int, start: int):
         dataset.set_epoch(ep)
@@ -322,6 +348,7 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
             ckpt_io.keep_copy(path, path.parent / ckpt_io.step_name(at))
 
     result = TrainResult(model, step, run_dir)
+    noise = camera_noise(cfg)
     rays_per_step = o.batch_size * (d.rays_per_image + dataset.num_sources * d.source_rays_per_image)
     it = loader_for(epoch, batch_in_epoch) if step < o.steps else None
     window: list[float] = []
@@ -338,6 +365,8 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
                 batch = next(it)
             batch_in_epoch += 1
             batch = batch.to(device, non_blocking=True)
+            if noise is not None:
+                batch = noisy_sources(batch, noise, step, info.rank)
             optimizer.zero_grad(set_to_none=True)
             terms = forward_loss(net, batch, o.semantic_weight, ac_dtype)
             if not math.isfinite(terms.as_dict()["total"]):

@@ -1,5 +1,6 @@
 """Cameras and trajectories: intrinsics, pose conventions (see :mod:`viewseg.trajectories.camera`),
-circling-agent trajectories and source-target pair selection."""
+circling-agent trajectories, source-target pair selection and noisy source cameras
+(:mod:`viewseg.trajectories.noise`, used by training and evaluation)."""
 
 from viewseg.trajectories.camera import (
     DEFAULT_INTRINSICS,
@@ -22,6 +23,11 @@ from viewseg.trajectories.circle import (
     Trajectory,
     circle_trajectory,
     yaw_pitch_c2w,
+)
+from viewseg.trajectories.noise import (
+    CameraNoise,
+    perturb_batch,
+    perturb_sources,
 )
 from viewseg.trajectories.pairs import (
     Pair,
@@ -63,4 +69,8 @@ __all__ = [
     "pairs_from_json",
     "pairs_to_json",
     "select_pairs",
+    # noisy source cameras
+    "CameraNoise",
+    "perturb_batch",
+    "perturb_sources",
 ]
