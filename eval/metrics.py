@@ -32,6 +32,10 @@ pooled over every valid pixel of the dataset (not averaged per image) and predic
 each also over thing pixels (``_t``) and stuff pixels (``_s``), chosen by the *true* class label. Pixels with
 the ignore label count in the overall numbers only (ViewSeg's ``eval.py`` counted them as things).
 
+Methods that leave pixels without a prediction (CloudSeg's holes) pass :data:`NO_PREDICTION` there: such a pixel
+counts in its true class's ``pos_gt`` (so it lowers that class's IoU and accuracy, and pACC) but in no class's
+``pos_pred``, i.e. it is wrong without being a false positive of any class (``SemanticConfusion.missed``).
+
 Tables (:func:`markdown_table`) follow the paper's column order; see :data:`PACC_MACC_NOTE`.
 """
 
@@ -44,6 +48,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from viewseg.labelmaps import IGNORE_INDEX
+
+#: The prediction value of a pixel a method left empty (a hole): wrong for its true class, no class's false positive.
+NO_PREDICTION: int = -1
 
 #: Predictions below this (metres) are clamped to it, for the delta ratio only (L1 / Rel use the raw value),
 #: so a prediction <= 0 counts as a miss at every threshold instead of producing inf / NaN.
@@ -106,15 +113,20 @@ class SemanticMetrics:
         """JSON-ready: NaN -> None, dict keys -> str."""
         return {k: _nan_to_none(v) for k, v in asdict(self).items()}
 
+    @classmethod
+    def from_dict(cls, d: Mapping) -> "SemanticMetrics":
+        """Inverse of :meth:`to_dict` (None -> NaN), e.g. from a ``metrics.json``."""
+        return cls(**{k: (math.nan if d[k] is None else d[k]) for k in cls.__dataclass_fields__})
+
 
 def _ratio(num: float, den: float) -> float:
     return float(num) / float(den) if den > 0 else math.nan
 
 
-def _merged_iou(conf: np.ndarray, group: np.ndarray) -> float:
+def _merged_iou(conf: np.ndarray, group: np.ndarray, missed: np.ndarray) -> float:
     """Percent IoU of the union of the classes in boolean ``group`` (K,), treating them as one class."""
     tp = conf[np.ix_(group, group)].sum()
-    pos_gt = conf[:, group].sum()
+    pos_gt = conf[:, group].sum() + missed[group].sum()
     pos_pred = conf[group, :].sum()
     return 100.0 * _ratio(tp, pos_gt + pos_pred - tp) if pos_gt > 0 else math.nan
 
@@ -125,6 +137,8 @@ class SemanticConfusion:
     Args:
         num_classes: K; predictions and valid labels are ids ``0 .. K-1``.
         ignore_index: ground-truth value to skip (viewseg's one void value, 255); must lie outside 0..K-1.
+
+    ``missed[g]`` counts the pixels of true class g that got :data:`NO_PREDICTION`.
     """
 
     def __init__(self, num_classes: int, ignore_index: int = IGNORE_INDEX) -> None:
@@ -135,29 +149,38 @@ class SemanticConfusion:
         self.num_classes = int(num_classes)
         self.ignore_index = int(ignore_index)
         self.conf = np.zeros((self.num_classes, self.num_classes), dtype=np.int64)
+        self.missed = np.zeros(self.num_classes, dtype=np.int64)
 
     @classmethod
-    def from_conf(cls, conf: np.ndarray, ignore_index: int = IGNORE_INDEX) -> "SemanticConfusion":
-        """An accumulator holding a saved ``(K, K)`` ``conf[pred, gt]`` matrix."""
+    def from_conf(cls, conf: np.ndarray, ignore_index: int = IGNORE_INDEX,
+                  missed: np.ndarray | None = None) -> "SemanticConfusion":
+        """An accumulator holding a saved ``(K, K)`` ``conf[pred, gt]`` matrix (and ``(K,)`` missed counts)."""
         conf = np.asarray(conf)
         if conf.ndim != 2 or conf.shape[0] != conf.shape[1] or (conf < 0).any():
             raise ValueError(f"conf must be a square non-negative matrix, got shape {conf.shape}")
         out = cls(conf.shape[0], ignore_index)
         out.conf += conf.astype(np.int64)
+        if missed is not None:
+            missed = np.asarray(missed)
+            if missed.shape != (conf.shape[0],) or (missed < 0).any():
+                raise ValueError(f"missed must be ({conf.shape[0]},) non-negative counts, got shape {missed.shape}")
+            out.missed += missed.astype(np.int64)
         return out
 
     @property
     def num_pixels(self) -> int:
-        return int(self.conf.sum())
+        return int(self.conf.sum() + self.missed.sum())
 
     def reset(self) -> None:
         self.conf[:] = 0
+        self.missed[:] = 0
 
     def update(self, pred, gt) -> None:
         """Count one image (``(H, W)``) or a set of rays (``(N,)``); ``pred`` and ``gt`` have the same shape.
 
         Args:
-            pred: integer class ids in 0..K-1 (e.g. ``logits.argmax(channel)``).
+            pred: integer class ids in 0..K-1 (e.g. ``logits.argmax(channel)``), or :data:`NO_PREDICTION` where
+                the method predicted nothing (counted as wrong).
             gt: integer class ids in 0..K-1, or ``ignore_index`` for pixels to skip.
         Raises:
             ValueError: shapes differ, a prediction is outside 0..K-1 or a label is neither a class nor ignore.
@@ -171,16 +194,20 @@ class SemanticConfusion:
                 raise TypeError(f"{name} must hold integer class ids, got dtype {a.dtype}")
         pred, gt = pred.reshape(-1).astype(np.int64), gt.reshape(-1).astype(np.int64)
         K = self.num_classes
-        bad = (pred < 0) | (pred >= K)
+        hole = pred == NO_PREDICTION
+        bad = ((pred < 0) | (pred >= K)) & ~hole
         if bad.any():
-            raise ValueError(f"{int(bad.sum())} predictions outside 0..{K - 1}, e.g. {int(pred[bad][0])}")
+            raise ValueError(f"{int(bad.sum())} predictions outside 0..{K - 1} (and not NO_PREDICTION = "
+                             f"{NO_PREDICTION}), e.g. {int(pred[bad][0])}")
         keep = gt != self.ignore_index
         bad = keep & ((gt < 0) | (gt >= K))
         if bad.any():
             raise ValueError(
                 f"{int(bad.sum())} labels are neither 0..{K - 1} nor ignore {self.ignore_index}, e.g. {int(gt[bad][0])}"
             )
-        self.conf += np.bincount(pred[keep] * K + gt[keep], minlength=K * K).reshape(K, K)
+        counted = keep & ~hole
+        self.conf += np.bincount(pred[counted] * K + gt[counted], minlength=K * K).reshape(K, K)
+        self.missed += np.bincount(gt[keep & hole], minlength=K)
 
     def _check_compatible(self, other: "SemanticConfusion") -> None:
         if not isinstance(other, SemanticConfusion):
@@ -195,12 +222,13 @@ class SemanticConfusion:
         """Add ``other``'s counts into this accumulator (in place, e.g. results of other processes); returns self."""
         self._check_compatible(other)
         self.conf += other.conf
+        self.missed += other.missed
         return self
 
     def __add__(self, other: "SemanticConfusion") -> "SemanticConfusion":
         """A new accumulator holding both counts; ``sum(parts, start)`` works with an empty ``start``."""
         self._check_compatible(other)
-        return SemanticConfusion.from_conf(self.conf + other.conf, self.ignore_index)
+        return SemanticConfusion.from_conf(self.conf + other.conf, self.ignore_index, self.missed + other.missed)
 
     def compute(
         self,
@@ -236,7 +264,7 @@ class SemanticConfusion:
 
         conf = self.conf.astype(np.float64)
         tp = np.diag(conf)
-        pos_gt = conf.sum(axis=0)
+        pos_gt = conf.sum(axis=0) + self.missed  # holes are true pixels nobody predicted
         pos_pred = conf.sum(axis=1)
         union = pos_gt + pos_pred - tp
         total = pos_gt.sum()
@@ -260,8 +288,8 @@ class SemanticConfusion:
             fwiou=100.0 * _ratio((iou[iou_valid] * pos_gt[iou_valid]).sum(), total),
             macc=mean(acc, acc_valid),
             pacc=100.0 * _ratio(tp.sum(), total),
-            iou_things=_merged_iou(self.conf, things),
-            iou_stuff=_merged_iou(self.conf, stuff),
+            iou_things=_merged_iou(self.conf, things, self.missed),
+            iou_stuff=_merged_iou(self.conf, stuff, self.missed),
             per_class_iou={key(i): 100.0 * float(iou[i]) for i in np.flatnonzero(mean_ids)},
             per_class_acc={key(i): 100.0 * float(acc[i]) for i in np.flatnonzero(acc_valid)},
             num_pixels=int(total),
@@ -316,6 +344,11 @@ class DepthMetrics:
     def to_dict(self) -> dict:
         """JSON-ready: NaN -> None."""
         return {k: _nan_to_none(v) for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, d: Mapping) -> "DepthMetrics":
+        """Inverse of :meth:`to_dict` (None -> NaN), e.g. from a ``metrics.json``."""
+        return cls(**{k: (math.nan if d[k] is None else d[k]) for k in cls.__dataclass_fields__})
 
 
 class DepthAccumulator:

@@ -8,7 +8,10 @@ import pytest
 import torch
 
 from viewseg.eval.metrics import (
+    NO_PREDICTION,
     PACC_MACC_NOTE,
+    DepthMetrics,
+    SemanticMetrics,
     DepthAccumulator,
     SemanticConfusion,
     markdown_row,
@@ -154,7 +157,7 @@ def test_bad_inputs_raise_clear_errors():
     with pytest.raises(ValueError, match="predictions outside 0..2"):
         conf.update(np.array([0, 3]), np.array([0, 1]))
     with pytest.raises(ValueError, match="predictions outside"):
-        conf.update(np.array([-1, 0]), np.array([0, 1]))
+        conf.update(np.array([-2, 0]), np.array([0, 1]))
     with pytest.raises(ValueError, match="neither 0..2 nor ignore 255"):
         conf.update(np.array([0, 1]), np.array([0, 7]))
     with pytest.raises(ValueError, match="shape"):
@@ -291,3 +294,42 @@ def test_table_uses_the_papers_column_order_and_explains_the_swap():
     assert PACC_MACC_NOTE in table and "23.9" in PACC_MACC_NOTE
     compact = markdown_row("ours", sem, acc.compute(), compact=True)
     assert compact.count("|") == 1 + 6 + 6 + 1
+
+
+def test_holes_are_wrong_for_the_true_class_but_no_false_positive():
+    # K = 2; gt [0, 0, 1, 1], pred [0, hole, 1, 0]: conf[pred, gt] = [[1, 1], [0, 1]], missed = [1, 0].
+    # tp = [1, 1], pos_gt = [2, 2], pos_pred = [2, 1], union = [3, 2]: IoU = [1/3, 1/2].
+    conf = SemanticConfusion(2)
+    conf.update(np.array([0, NO_PREDICTION, 1, 0]), np.array([0, 0, 1, 1]))
+    np.testing.assert_array_equal(conf.conf, [[1, 1], [0, 1]])
+    np.testing.assert_array_equal(conf.missed, [1, 0])
+    m = conf.compute(stuff_ids=[0])
+    assert m.miou == pytest.approx(100 * (1 / 3 + 1 / 2) / 2)
+    assert m.pacc == pytest.approx(50.0) and m.macc == pytest.approx(50.0) and m.num_pixels == 4
+    assert m.fwiou == pytest.approx(100 * (1 / 3 * 2 + 1 / 2 * 2) / 4)
+    assert m.iou_stuff == pytest.approx(100 / 3) and m.iou_things == pytest.approx(50.0)
+    # Had the hole been predicted as class 1, class 1 would have a false positive: its IoU drops to 1/3.
+    as_one = SemanticConfusion(2)
+    as_one.update(np.array([0, 1, 1, 0]), np.array([0, 0, 1, 1]))
+    assert as_one.compute(stuff_ids=[0]).per_class_iou[1] == pytest.approx(100 / 3)
+    assert m.per_class_iou[1] == pytest.approx(50.0)
+    # holes on ignored pixels are dropped; merging keeps the missed counts
+    conf2 = SemanticConfusion(2)
+    conf2.update(np.array([NO_PREDICTION]), np.array([IGNORE_INDEX]))
+    assert conf2.num_pixels == 0
+    np.testing.assert_array_equal((conf + conf2).missed, [1, 0])
+    with pytest.raises(ValueError, match="outside"):
+        conf.update(np.array([-2]), np.array([0]))
+
+
+def test_metrics_round_trip_through_json():
+    conf = SemanticConfusion(3)
+    conf.update(np.array([0, 1, 2, 2]), np.array([0, 1, 1, IGNORE_INDEX]))
+    sem = conf.compute(stuff_ids=[0], class_names=["wall", "chair", "bed"])
+    back = SemanticMetrics.from_dict(json.loads(json.dumps(sem.to_dict())))
+    assert back.miou == sem.miou and back.per_class_iou == sem.per_class_iou
+    acc = DepthAccumulator()
+    acc.update(np.array([1.0, 2.0]), np.array([1.5, 0.0]))
+    dm = acc.compute()
+    back_d = DepthMetrics.from_dict(json.loads(json.dumps(dm.to_dict())))
+    assert back_d.l1 == dm.l1 and math.isnan(back_d.l1_t) == math.isnan(dm.l1_t)
