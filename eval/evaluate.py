@@ -18,6 +18,7 @@ from viewseg.eval.metrics import DepthAccumulator, DepthMetrics, SemanticConfusi
 from viewseg.trajectories.noise import CameraNoise, perturb_sources
 from viewseg.labelmaps import get_label_set
 from viewseg.render import images
+from viewseg.scenes.ply import atomic_write
 
 
 @dataclass
@@ -58,7 +59,8 @@ def evaluate(model, dataset, noise: CameraNoise | None = None, save_dir: str | P
 
     ``noise`` perturbs the source cameras only, keyed by ``"scene:target"`` so that every model sees the same
     noise for the same pair. With ``save_dir``: ``<scene>/semantic/<target>.png`` (uint8 class ids, 255 never
-    predicted) and ``<scene>/depth/<target>.png`` (uint16 mm) plus ``predictions.json`` listing each pair.
+    predicted), ``<scene>/depth/<target>.png`` (uint16 mm) and ``<scene>/rgb/<target>.png`` (8-bit colour) plus
+    ``predictions.json`` listing each pair.
     """
     from tqdm import tqdm
 
@@ -82,18 +84,20 @@ def evaluate(model, dataset, noise: CameraNoise | None = None, save_dir: str | P
         sem_acc.update(pred_sem, gt_sem)
         depth_acc.update(pred_depth, s.tgt_depth_full.numpy(), gt_sem, stuff_ids=ls.stuff_ids)
         if save is not None:
-            (save / s.scene / "semantic").mkdir(parents=True, exist_ok=True)
-            (save / s.scene / "depth").mkdir(parents=True, exist_ok=True)
-            sem_path = save / s.scene / "semantic" / f"{s.target:06d}.png"
-            depth_path = save / s.scene / "depth" / f"{s.target:06d}.png"
-            images.write_label8(sem_path, pred_sem)
-            images.write_depth(depth_path, pred_depth)
+            paths = {kind: save / s.scene / kind / f"{s.target:06d}.png" for kind in ("semantic", "depth", "rgb")}
+            for p in paths.values():
+                p.parent.mkdir(parents=True, exist_ok=True)
+            images.write_label8(paths["semantic"], pred_sem)
+            images.write_depth(paths["depth"], pred_depth)
+            images.write_rgb(paths["rgb"], (out.rgb.float().clamp(0, 1).cpu().numpy() * 255).round().astype(np.uint8))
             preds.append({"scene": s.scene, "target": s.target, "sources": list(s.sources),
-                          "semantic": str(sem_path.relative_to(save)), "depth": str(depth_path.relative_to(save))})
+                          **{k: str(p.relative_to(save)) for k, p in paths.items()}})
     if save is not None:
         doc = {"label_set": ls.name, "depth_scale": images.DEPTH_SCALE, "width": dataset.width,
-               "height": dataset.height, "predictions": preds}
-        (save / "predictions.json").write_text(json.dumps(doc, indent=1) + "\n")
+               "height": dataset.height, "camera_noise_deg": 0.0 if noise is None else float(noise.rotation_deg),
+               "predictions": preds}
+        with atomic_write(save / "predictions.json") as f:
+            f.write((json.dumps(doc, indent=1) + "\n").encode())
     return EvalResult(sem_acc.compute(ls.stuff_ids, ls.class_names), depth_acc.compute(), len(dataset), ls.name,
                       0.0 if noise is None else float(noise.rotation_deg), preds)
 
@@ -110,19 +114,22 @@ def eval_dataset(data: str | Path, run_config: dict, scenes=None, label_set: str
                           source_rays_per_image=0, include_full_target=True, max_pairs=max_pairs)
 
 
-def write_report(result: EvalResult, out_dir: str | Path, name: str) -> tuple[Path, Path]:
-    """``metrics.json`` and ``metrics.md`` (paper column order + the pACC/mACC note + per-class IoU)."""
+def write_report(result: EvalResult, out_dir: str | Path, name: str, extra: dict | None = None) -> tuple[Path, Path]:
+    """``metrics.json`` (plus the ``extra`` keys) and ``metrics.md`` (paper column order + the pACC/mACC note +
+    per-class IoU), each written atomically."""
     from viewseg.eval.metrics import PACC_MACC_NOTE, markdown_table
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     js = out / "metrics.json"
-    js.write_text(json.dumps({"model": name, **result.to_dict()}, indent=1) + "\n")
+    with atomic_write(js) as f:
+        f.write((json.dumps({"model": name, **result.to_dict(), **(extra or {})}, indent=1) + "\n").encode())
     md = out / "metrics.md"
     lines = [f"# {name}: {result.num_pairs} pairs, label set {result.label_set}, "
              f"camera noise {result.camera_noise_deg:g} deg", "",
              markdown_table({name: (result.semantic, result.depth)}), "", PACC_MACC_NOTE, "",
              "| class | IoU |", "|---|---|"]
     lines += [f"| {c} | {v:.1f} |" for c, v in result.semantic.per_class_iou.items() if v == v]
-    md.write_text("\n".join(lines) + "\n")
+    with atomic_write(md) as f:
+        f.write(("\n".join(lines) + "\n").encode())
     return js, md

@@ -466,7 +466,7 @@ DEPTH_COLUMNS_COMPACT: tuple[tuple[str, str], ...] = tuple(
 )
 
 
-def _fmt(v) -> str:
+def format_metric(v) -> str:
     """Three significant digits like the paper (17.1, 2.29, 0.646), never scientific; '-' for missing."""
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return "-"
@@ -491,8 +491,8 @@ def markdown_row(
 ) -> str:
     """One table row; missing metrics print as '-'."""
     cells = [name]
-    cells += [_fmt(getattr(semantic, f) if semantic else None) for _, f in SEMANTIC_COLUMNS]
-    cells += [_fmt(getattr(depth, f) if depth else None) for _, f in _depth_columns(compact)]
+    cells += [format_metric(getattr(semantic, f) if semantic else None) for _, f in SEMANTIC_COLUMNS]
+    cells += [format_metric(getattr(depth, f) if depth else None) for _, f in _depth_columns(compact)]
     return "| " + " | ".join(cells) + " |"
 
 

@@ -36,3 +36,16 @@ def tiny_dataset_dir(tiny_scenes_dir, tmp_path_factory):
     for scene in sorted(p for p in tiny_scenes_dir.iterdir() if p.is_dir()):
         render_scene(scene, root / scene.name, cfg, progress=False)
     return root
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tiny_dataset_dir, tmp_path_factory):
+    """A cpu-tiny ViewSeg run folder trained for 2 steps on the tiny dataset (for evaluation tests)."""
+    from viewseg.train.config import apply_overrides, preset
+    from viewseg.train.trainer import train
+
+    cfg = preset("cpu-tiny")
+    cfg = apply_overrides(cfg, [f"data.root={tiny_dataset_dir}", "optim.steps=2", "cpu_threads=1",
+                                f"out_dir={tmp_path_factory.mktemp('run') / 'tiny'}", "optim.preview_every=100"])
+    train(cfg, progress=False)
+    return cfg.out_dir

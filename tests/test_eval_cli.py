@@ -9,18 +9,6 @@ from viewseg.eval.cli import main as eval_main
 from viewseg.render import images
 
 
-@pytest.fixture(scope="module")
-def tiny_run(tiny_dataset_dir, tmp_path_factory):
-    from viewseg.train.config import apply_overrides, preset
-    from viewseg.train.trainer import train
-
-    cfg = preset("cpu-tiny")
-    cfg = apply_overrides(cfg, [f"data.root={tiny_dataset_dir}", "optim.steps=2", "cpu_threads=1",
-                                f"out_dir={tmp_path_factory.mktemp('run') / 'tiny'}", "optim.preview_every=100"])
-    train(cfg, progress=False)
-    return cfg.out_dir
-
-
 def test_eval_writes_reports_and_predictions(tiny_run, tiny_dataset_dir, tmp_path, capsys):
     args = [str(tiny_run), str(tiny_dataset_dir), "--max-pairs", "2", "--out", str(tmp_path / "rep"),
             "--save-predictions", str(tmp_path / "pred"), "--no-progress", "--device", "cpu"]

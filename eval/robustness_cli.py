@@ -1,0 +1,75 @@
+"""``viewseg-robustness``: every checkpoint at every source-camera noise level (see :mod:`.robustness`)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="viewseg-robustness",
+        description="Noisy-camera robustness study: evaluate each checkpoint on the dataset's pairs with the source "
+                    "cameras perturbed by U[-a, a] deg about each camera axis, for every level a (the same noise "
+                    "draws for every model). Writes robustness.md, robustness.csv, robustness.json and "
+                    "robustness.png (mIoU and depth L1 against a, one line per model). Finished evaluations are "
+                    "kept under OUT/runs/ and reused when the study is run again with the same settings.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        epilog="example:\n  viewseg-robustness clean=runs/finetune noisy=runs/finetune_noise --dataset out/dataset "
+               "--scenes synth_005 --noise 0,2.5,5,7.5,10 --out results/robustness",
+    )
+    p.add_argument("checkpoints", nargs="+", metavar="CKPT",
+                   help="checkpoint files or training run folders; NAME=PATH names a model (default: the run "
+                        "folder's name)")
+    p.add_argument("--dataset", required=True, type=Path, help="dataset folder written by viewseg-render")
+    p.add_argument("--noise", default="0,2.5,5,7.5,10",
+                   help="comma-separated rotation noise levels a in degrees (per camera axis)")
+    p.add_argument("--noise-translation", type=float, default=0.0,
+                   help="also shift each source camera by U[-T, T] m along its axes at every level a > 0")
+    p.add_argument("--noise-seed", type=int, default=0, help="seed of the camera noise")
+    p.add_argument("--out", type=Path, default=Path("robustness"), help="study folder")
+    p.add_argument("--scenes", nargs="+", default=None, metavar="NAME", help="only these scenes of the dataset")
+    p.add_argument("--max-pairs", type=int, default=None, help="evaluate only the first N pairs")
+    p.add_argument("--width", type=int, default=None, help="evaluation width (default: each run's training width)")
+    p.add_argument("--height", type=int, default=None, help="evaluation height (default: each run's training height)")
+    p.add_argument("--label-set", default=None, help="label set (default: each run's)")
+    p.add_argument("--device", default="auto", help="cpu, cuda, cuda:1 ... or auto")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from viewseg.eval.cli import resolve_device
+    from viewseg.eval.robustness import parse_levels, parse_models, pivot_table, run_study
+    from viewseg.model import tune_cpu_allocator
+    from viewseg.train.checkpoint import CheckpointError
+    from viewseg.train.data import DatasetFolderError
+
+    try:
+        levels = parse_levels(args.noise)
+        models = parse_models(args.checkpoints)
+    except ValueError as e:
+        print(f"viewseg-robustness: {e}", file=sys.stderr)
+        return 2
+    if (args.width is None) != (args.height is None):
+        print("viewseg-robustness: give both --width and --height, or neither", file=sys.stderr)
+        return 2
+    size = (args.width, args.height) if args.width else None
+    device = resolve_device(args.device)
+    if device.type == "cpu":
+        tune_cpu_allocator()
+    try:
+        result = run_study(models, args.dataset, levels, args.out, args.scenes, args.max_pairs, size, args.label_set,
+                           args.noise_seed, args.noise_translation, device, progress=not args.no_progress)
+    except (CheckpointError, DatasetFolderError) as e:
+        print(f"viewseg-robustness: {e}", file=sys.stderr)
+        return 2
+    print(pivot_table(result, "miou"))
+    print(f"wrote {args.out / 'robustness.md'}, robustness.csv, robustness.json and robustness.png")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
