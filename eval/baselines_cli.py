@@ -1,0 +1,74 @@
+"""``viewseg-baselines``: CloudSeg-style baselines and the target-view oracle on a dataset (see :mod:`.baselines`)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from viewseg.eval.baselines import VARIANTS
+
+    p = argparse.ArgumentParser(
+        prog="viewseg-baselines",
+        description="Evaluate the baselines on the source-target pairs of a dataset, with the metrics of "
+                    "viewseg-eval: " + "; ".join(f"{k}: {v}" for k, v in VARIANTS.items()) + ". Writes "
+                    "OUT/<variant>/metrics.json and metrics.md per variant and OUT/baselines.md.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        epilog="example:\n  viewseg-baselines runs/seg2d out/dataset --scenes synth_005 --out results/baselines",
+    )
+    p.add_argument("seg2d", help="2D-network checkpoint or run folder written by viewseg-train-2d")
+    p.add_argument("dataset", help="dataset folder written by viewseg-render")
+    p.add_argument("--out", type=Path, default=Path("baselines"), help="report folder")
+    p.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS), help="which baselines")
+    p.add_argument("--scenes", nargs="+", default=None, metavar="NAME", help="only these scenes of the dataset")
+    p.add_argument("--max-pairs", type=int, default=None, help="evaluate only the first N pairs")
+    p.add_argument("--width", type=int, default=None, help="evaluation width (default: the 2D network's training width)")
+    p.add_argument("--height", type=int, default=None, help="evaluation height (default: its training height)")
+    p.add_argument("--splat-radius", type=int, default=1,
+                   help="CloudSeg: each lifted point covers a (2r+1) x (2r+1) square of target pixels")
+    p.add_argument("--camera-noise-deg", type=float, default=0.0,
+                   help="perturb each source camera's rotation by U[-A, A] deg per axis (as viewseg-eval)")
+    p.add_argument("--noise-seed", type=int, default=0, help="seed of the camera noise (as viewseg-eval)")
+    p.add_argument("--device", default="auto", help="cpu, cuda, cuda:1 ... or auto")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from viewseg.eval.baselines import evaluate_baselines, write_baselines
+    from viewseg.eval.cli import resolve_device
+    from viewseg.eval.evaluate import eval_dataset
+    from viewseg.eval.metrics import markdown_table
+    from viewseg.scenes.ply import atomic_write
+    from viewseg.train.checkpoint import CheckpointError
+    from viewseg.train.data import DatasetFolderError
+    from viewseg.train.seg2d import load_seg2d
+    from viewseg.trajectories.noise import CameraNoise
+
+    try:
+        net, cfg = load_seg2d(args.seg2d, resolve_device(args.device))
+        size = (args.width or cfg["width"], args.height or cfg["height"])
+        run_cfg = {"data": {"label_set": cfg["label_set"], "width": cfg["width"], "height": cfg["height"]}}
+        ds = eval_dataset(args.dataset, run_cfg, args.scenes, None, size, args.max_pairs)
+        noise = CameraNoise(args.camera_noise_deg, 0.0, args.noise_seed)
+        results = evaluate_baselines(net, ds, args.variants, noise, args.splat_radius, progress=not args.no_progress)
+    except (CheckpointError, DatasetFolderError, ValueError) as e:
+        print(f"viewseg-baselines: {e}", file=sys.stderr)
+        return 2
+    write_baselines(results, args.out, extra={"seg2d": str(Path(args.seg2d).resolve()),
+                                              "splat_radius": args.splat_radius})
+    table = markdown_table({k: (r.semantic, r.depth) for k, r in results.items()}, compact=True)
+    n = next(iter(results.values())).num_pairs
+    with atomic_write(args.out / "baselines.md") as f:
+        f.write((f"# Baselines: {n} pairs of {args.dataset}, camera noise {args.camera_noise_deg:g} deg\n\n"
+                 + table).encode())
+    print(table)
+    print(f"wrote {args.out}/<variant>/metrics.json and {args.out / 'baselines.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
