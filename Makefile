@@ -12,6 +12,11 @@ DEMO_OUT ?= outputs/demo
 DEMO_PRETRAIN_STEPS ?= 80
 DEMO_FINETUNE_STEPS ?= 60
 DEMO_EVAL_PAIRS     ?= 6
+DEMO_SEG2D_STEPS    ?= 200
+DEMO_NOISE_LEVELS   ?= 0,5,10
+DEMO_VIDEO_FRAMES   ?= 10
+# every evaluation: the held-out room, its first DEMO_EVAL_PAIRS pairs, at 64x48 (full images are slow on a CPU)
+HELDOUT  = --scenes synth_005 --max-pairs $(DEMO_EVAL_PAIRS) --width 64 --height 48
 BIN      := $(VENV)/bin
 STAMP    := $(VENV)/.viewseg-installed
 
@@ -45,21 +50,44 @@ test: install
 demo: install
 	$(BIN)/viewseg-synth --out $(DEMO_OUT)/scenes --num-scenes 6 --seed 0
 	$(BIN)/viewseg-render $(DEMO_OUT)/scenes --out $(DEMO_OUT)/dataset --width 320 --height 240 --views 40 --workers 2
-	@# pre-train on three rooms, fine-tune from that checkpoint on two others, hold the last one out
+	@# pre-train on three rooms, fine-tune from that checkpoint on two others (with exact and with noisy source
+	@# cameras), train the baselines' 2D network on those five rooms, hold the last room out for every evaluation
 	$(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_000 synth_001 synth_002 \
 	    --out $(DEMO_OUT)/runs/pretrain --preset cpu-small --steps $(DEMO_PRETRAIN_STEPS) --resume \
 	    --set optim.preview_every=$(DEMO_PRETRAIN_STEPS) --set optim.checkpoint_every=20
 	$(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_003 synth_004 \
 	    --out $(DEMO_OUT)/runs/finetune --preset cpu-small --steps $(DEMO_FINETUNE_STEPS) --resume \
 	    --init-from $(DEMO_OUT)/runs/pretrain --set optim.preview_every=$(DEMO_FINETUNE_STEPS) --set optim.checkpoint_every=20
-	@for run in pretrain finetune; do \
-	  $(BIN)/viewseg-eval $(DEMO_OUT)/runs/$$run $(DEMO_OUT)/dataset --scenes synth_005 --max-pairs $(DEMO_EVAL_PAIRS) \
-	    --width 64 --height 48 --out $(DEMO_OUT)/results/$$run-heldout || exit 1; done
+	$(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_003 synth_004 \
+	    --out $(DEMO_OUT)/runs/finetune-noise10 --preset cpu-small --steps $(DEMO_FINETUNE_STEPS) --resume \
+	    --init-from $(DEMO_OUT)/runs/pretrain --camera-noise-deg 10 \
+	    --set optim.preview_every=$(DEMO_FINETUNE_STEPS) --set optim.checkpoint_every=20
+	$(BIN)/viewseg-train-2d --data $(DEMO_OUT)/dataset --scenes synth_000 synth_001 synth_002 synth_003 synth_004 \
+	    --out $(DEMO_OUT)/runs/seg2d --steps $(DEMO_SEG2D_STEPS) --resume
+	$(BIN)/viewseg-eval $(DEMO_OUT)/runs/pretrain $(DEMO_OUT)/dataset $(HELDOUT) --out $(DEMO_OUT)/results/eval/pretrain
+	$(BIN)/viewseg-eval $(DEMO_OUT)/runs/finetune $(DEMO_OUT)/dataset $(HELDOUT) --out $(DEMO_OUT)/results/eval/finetune \
+	    --save-predictions $(DEMO_OUT)/results/predictions/finetune
+	$(BIN)/viewseg-baselines $(DEMO_OUT)/runs/seg2d $(DEMO_OUT)/dataset $(HELDOUT) --out $(DEMO_OUT)/results/baselines
+	$(BIN)/viewseg-robustness clean=$(DEMO_OUT)/runs/finetune noise10=$(DEMO_OUT)/runs/finetune-noise10 \
+	    --dataset $(DEMO_OUT)/dataset $(HELDOUT) --noise $(DEMO_NOISE_LEVELS) --out $(DEMO_OUT)/results/robustness
+	$(BIN)/viewseg-compare pretrained=$(DEMO_OUT)/results/eval/pretrain finetuned=$(DEMO_OUT)/results/eval/finetune \
+	    finetuned-noise10=$(DEMO_OUT)/results/robustness/runs/noise10/noise0 \
+	    $(foreach v,cloudseg cloudseg-true-depth cloudseg-true-labels oracle,$(DEMO_OUT)/results/baselines/$(v)) \
+	    --out $(DEMO_OUT)/results/table.md --title "Held-out room synth_005"
+	$(BIN)/viewseg-figures $(DEMO_OUT)/results/predictions/finetune $(DEMO_OUT)/dataset --out $(DEMO_OUT)/results/figures
+	$(BIN)/viewseg-video $(DEMO_OUT)/runs/finetune $(DEMO_OUT)/dataset --scene synth_005 --frames $(DEMO_VIDEO_FRAMES) \
+	    --width 64 --height 48 --out $(DEMO_OUT)/results/video_synth_005.gif
+	$(BIN)/viewseg-pointcloud $(DEMO_OUT)/runs/finetune $(DEMO_OUT)/dataset --scene synth_005 \
+	    --out $(DEMO_OUT)/results/pointcloud_synth_005.ply
 	@echo "demo outputs in $(DEMO_OUT)/:"
 	@echo "  scenes/synth_*/preview.png         each generated room (top-down cutaway and a corner view)"
 	@echo "  dataset/synth_*/contact_sheet.png  rendered views: RGB | semantic classes | depth"
-	@echo "  runs/{pretrain,finetune}/          config.yaml, checkpoints/, logs/ (TensorBoard), metrics.jsonl, previews/"
-	@echo "  results/*-heldout/metrics.md       metrics on the held-out room synth_005"
+	@echo "  runs/                              pretrain, finetune, finetune-noise10 (ViewSeg) and seg2d (baselines)"
+	@echo "  results/table.md                   held-out room: pre-trained vs fine-tuned vs baselines (also .csv)"
+	@echo "  results/robustness/                robustness.md/.csv/.png: clean- vs noise-trained under camera noise"
+	@echo "  results/figures/*.png              paper layout: sources | target | prediction, per held-out pair"
+	@echo "  results/video_synth_005.gif        predictions along the held-out room's trajectory"
+	@echo "  results/pointcloud_synth_005.ply   semantic point cloud queried from the learned field"
 
 clean-demo:
 	rm -rf $(DEMO_OUT)

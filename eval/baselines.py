@@ -12,7 +12,9 @@ name                     source labels lifted                        with depth
 ``oracle``               the 2D network on the TRUE TARGET RGB, which ViewSeg never sees (semantics and depth)
 =======================  ==========================================  ===================================
 
-The CloudSeg variants z-buffer the lifted points into the target (:mod:`.cloudseg`); holes count as wrong. With
+The 2D network runs at its training resolution (the dataset's source resolution, :func:`.evaluate.eval_dataset`);
+the CloudSeg variants z-buffer the lifted points into the target camera at the evaluation resolution
+(:mod:`.cloudseg`; holes count as wrong) and the oracle's outputs are resized to it (nearest). With
 ``noise`` the source cameras are perturbed exactly as in ViewSeg's evaluation (same keys, so the same draws), which
 moves the lifted points; the oracle does not use source cameras and is unaffected.
 """
@@ -24,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 from viewseg.eval.cloudseg import cloudseg_predict
 from viewseg.eval.evaluate import EvalResult
@@ -65,23 +68,23 @@ def evaluate_baselines(seg2d, dataset, variants: Sequence[str] = tuple(VARIANTS)
     for i in tqdm(range(len(dataset)), desc="baselines", unit="pair", disable=not progress, leave=False):
         s = dataset.sample(i, epoch=0, include_full_target=True)
         src_c2w = perturb_sources(s.src_c2w, noise, key=f"{s.scene}:{s.target}") if noisy else s.src_c2w
-        images = torch.cat([s.src_rgb, s.tgt_rgb_full[None]]).to(device)  # (V + 1, 3, H, W): sources, target
-        out = seg2d.predict(images)
-        pred_sem = out.semantic.cpu().numpy()  # (V + 1, H, W)
-        pred_depth = out.depth.float().cpu().numpy()  # (V + 1, H, W)
-        V = s.src_rgb.shape[0]
-        true_src = [dataset.load_view(dataset.scenes[dataset.items[i][0]], v) for v in s.sources]
-        src_sem_true = np.stack([t[1] for t in true_src])  # (V, H, W), 255 = ignore
-        src_depth_true = np.stack([t[2] for t in true_src])  # (V, H, W)
+        scene = dataset.scenes[dataset.items[i][0]]
+        src_size = (dataset.source_width, dataset.source_height)  # the 2D network's training resolution
+        src_out = seg2d.predict(s.src_rgb.to(device))
+        pred_sem = src_out.semantic.cpu().numpy()  # (V, Hs, Ws)
+        pred_depth = src_out.depth.float().cpu().numpy()  # (V, Hs, Ws)
+        true_src = [dataset.load_view(scene, v, src_size) for v in s.sources]
+        src_sem_true = np.stack([t[1] for t in true_src])  # (V, Hs, Ws), 255 = ignore
+        src_depth_true = np.stack([t[2] for t in true_src])  # (V, Hs, Ws)
         args = (s.src_K.double().numpy(), src_c2w.double().numpy(), s.tgt_K.double().numpy(),
                 s.tgt_c2w.double().numpy(), H, W, radius)
         gt_sem, gt_depth = s.tgt_sem_full.numpy(), s.tgt_depth_full.numpy()
         for v in variants:
             if v == "oracle":
-                sem, depth = pred_sem[V], pred_depth[V]
+                sem, depth = _oracle(seg2d, dataset, scene, s.target, src_size, (W, H), device)
             else:
-                labels = src_sem_true if v == "cloudseg-true-labels" else pred_sem[:V]
-                lift_depth = pred_depth[:V] if v == "cloudseg" else src_depth_true
+                labels = src_sem_true if v == "cloudseg-true-labels" else pred_sem
+                lift_depth = pred_depth if v == "cloudseg" else src_depth_true
                 if v == "cloudseg-true-labels":  # ignored source pixels are not lifted (no label to carry)
                     lift_depth = np.where(labels == IGNORE_INDEX, 0.0, lift_depth)
                 sp = cloudseg_predict(labels, lift_depth, *args)
@@ -91,6 +94,16 @@ def evaluate_baselines(seg2d, dataset, variants: Sequence[str] = tuple(VARIANTS)
     level = float(noise.rotation_deg) if noisy else 0.0
     return {v: EvalResult(sem_acc[v].compute(ls.stuff_ids, ls.class_names), depth_acc[v].compute(), len(dataset),
                           ls.name, level) for v in variants}
+
+
+def _oracle(seg2d, dataset, scene, target: int, net_size: tuple[int, int], size: tuple[int, int], device):
+    """The 2D network on the true target RGB at its own resolution, resized (nearest) to the evaluation's."""
+    rgb = dataset.load_view(scene, target, net_size)[0]  # (Hn, Wn, 3)
+    out = seg2d.predict(torch.from_numpy(rgb.transpose(2, 0, 1).copy())[None].to(device))
+    W, H = size
+    sem = F.interpolate(out.semantic[:, None].float(), size=(H, W), mode="nearest-exact")[0, 0]  # (H, W)
+    depth = F.interpolate(out.depth[:, None].float(), size=(H, W), mode="nearest-exact")[0, 0]  # (H, W)
+    return sem.long().cpu().numpy(), depth.cpu().numpy()
 
 
 def write_baselines(results: dict[str, EvalResult], out_dir: str | Path, extra: dict | None = None) -> list[Path]:

@@ -48,19 +48,24 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from viewseg.eval.evaluate import eval_dataset, evaluate, load_model, write_report
     from viewseg.eval.metrics import markdown_table
-    from viewseg.trajectories.noise import CameraNoise
+    from viewseg.model import tune_cpu_allocator
     from viewseg.train.checkpoint import CheckpointError, resolve_checkpoint
+    from viewseg.train.data import DatasetFolderError
+    from viewseg.trajectories.noise import CameraNoise
 
+    device = resolve_device(args.device)
+    if device.type == "cpu":
+        tune_cpu_allocator()  # about 40% faster model evaluation on CPU (viewseg.model.runtime)
     try:
         ckpt_path = resolve_checkpoint(args.checkpoint)
-        model, run_cfg = load_model(ckpt_path, resolve_device(args.device))
-    except CheckpointError as e:
+        model, run_cfg = load_model(ckpt_path, device)
+        size = None
+        if args.width or args.height:
+            size = (args.width or run_cfg["data"]["width"], args.height or run_cfg["data"]["height"])
+        ds = eval_dataset(args.dataset, run_cfg, args.scenes, args.label_set, size, args.max_pairs)
+    except (CheckpointError, DatasetFolderError) as e:
         print(f"viewseg-eval: {e}", file=sys.stderr)
         return 2
-    size = None
-    if args.width or args.height:
-        size = (args.width or run_cfg["data"]["width"], args.height or run_cfg["data"]["height"])
-    ds = eval_dataset(args.dataset, run_cfg, args.scenes, args.label_set, size, args.max_pairs)
     noise = CameraNoise(args.camera_noise_deg, args.camera_noise_translation, args.noise_seed)
     result = evaluate(model, ds, noise, args.save_predictions, progress=not args.no_progress)
     run_dir = ckpt_path.parent.parent if ckpt_path.parent.name == "checkpoints" else ckpt_path.parent

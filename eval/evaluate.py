@@ -104,14 +104,17 @@ def evaluate(model, dataset, noise: CameraNoise | None = None, save_dir: str | P
 
 def eval_dataset(data: str | Path, run_config: dict, scenes=None, label_set: str | None = None,
                  size: tuple[int, int] | None = None, max_pairs: int | None = None):
-    """The evaluation dataset, at the training run's label set and resolution unless given."""
+    """The evaluation dataset at the training run's label set: targets at ``size`` = (W, H) (default the run's
+    training resolution), source views always at the training resolution, as the model was trained on them
+    (the model renders any target resolution: rays come from the target's own intrinsics)."""
     from viewseg.train.data import ViewSegDataset
 
     d = run_config["data"]
     ls = get_label_set(label_set or d["label_set"])
-    W, H = size if size is not None else (d["width"], d["height"])
-    return ViewSegDataset(data, scenes=scenes, label_set=ls.name, image_size=(W, H), rays_per_image=1,
-                          source_rays_per_image=0, include_full_target=True, max_pairs=max_pairs)
+    train_size = (int(d["width"]), int(d["height"]))
+    return ViewSegDataset(data, scenes=scenes, label_set=ls.name, image_size=size or train_size, rays_per_image=1,
+                          source_rays_per_image=0, include_full_target=True, max_pairs=max_pairs,
+                          source_size=train_size)
 
 
 def write_report(result: EvalResult, out_dir: str | Path, name: str, extra: dict | None = None) -> tuple[Path, Path]:

@@ -468,3 +468,15 @@ def test_training_loss_halves_on_one_scene(tiny_dataset_dir, tmp_path):
     print(f"loss {start:.3f} (mean of steps 1-3) -> {end:.3f} (mean of steps 51-60) in {seconds:.1f} s, "
           f"median {np.median(result.step_seconds):.3f} s/step")
     assert len(losses) == 60 and end <= 0.5 * start
+
+
+def test_sources_at_their_own_resolution(tiny_dataset_dir):
+    same = ViewSegDataset(tiny_dataset_dir, image_size=(32, 16), rays_per_image=4, source_rays_per_image=2)
+    big = ViewSegDataset(tiny_dataset_dir, image_size=(32, 16), rays_per_image=4, source_rays_per_image=2,
+                         source_size=(64, 48), include_full_target=True)
+    a, b = same.sample(0), big.sample(0)
+    assert a.src_rgb.shape[-2:] == (16, 32) and b.src_rgb.shape[-2:] == (48, 64)
+    assert b.tgt_sem_full.shape == (16, 32) and torch.equal(a.tgt_K, b.tgt_K)
+    assert torch.allclose(b.src_K[:, 0, 0], a.src_K[:, 0, 0] * 2) and torch.allclose(b.src_K[:, 1, 1], a.src_K[:, 1, 1] * 3)
+    assert (b.src_uv[:, 0] < 64).all() and (b.src_uv[:, 1] < 48).all() and (b.src_uv[:, 1] > 16).any()
+    assert torch.equal(a.src_c2w, b.src_c2w)

@@ -240,6 +240,9 @@ class ViewSegDataset(Dataset):
         label_set: label set of the class ids (``replica``, ``nyu40``, ``nyu37``, ``nyu13``), derived from
             ``instance/`` and each scene's ``info_semantic.json`` at load time.
         image_size: training resolution (W, H); None = the stored resolution.
+        source_size: resolution (W, H) of the SOURCE views (images, intrinsics, source rays) when it differs from
+            the target's, e.g. evaluating a smaller target image from sources at the training resolution; None =
+            ``image_size``.
         rays_per_image: target rays R sampled per item.
         source_rays_per_image: rays Rs sampled on each source view (0 = no source-view rays).
         seed: seed of the pixel sampling (with the epoch and the item index).
@@ -250,7 +253,7 @@ class ViewSegDataset(Dataset):
     def __init__(self, root: str | Path, scenes: Sequence[str] | None = None, label_set: str = "nyu40",
                  image_size: tuple[int, int] | None = None, rays_per_image: int = 1024,
                  source_rays_per_image: int = 256, seed: int = 0, include_full_target: bool = False,
-                 max_pairs: int | None = None):
+                 max_pairs: int | None = None, source_size: tuple[int, int] | None = None):
         if rays_per_image < 1 or source_rays_per_image < 0:
             raise ValueError(f"rays_per_image must be >= 1 and source_rays_per_image >= 0, "
                              f"got {rays_per_image} and {source_rays_per_image}")
@@ -276,6 +279,7 @@ class ViewSegDataset(Dataset):
             raise DatasetFolderError(f"{root}: pairs have different numbers of source views {sorted(nsrc)}")
         first = self.scenes[0].intrinsics
         self.width, self.height = image_size if image_size is not None else (first.width, first.height)
+        self.source_width, self.source_height = source_size if source_size is not None else (self.width, self.height)
 
     @property
     def num_classes(self) -> int:
@@ -293,16 +297,17 @@ class ViewSegDataset(Dataset):
         """Epoch of the pixel sampling (call before iterating a DataLoader over this dataset)."""
         self.epoch = int(epoch)
 
-    def load_view(self, scene: _Scene, view: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, Intrinsics]:
-        """One view at the training resolution: rgb (H, W, 3) float32 [0, 1], class ids (H, W) int64,
-        planar depth (H, W) float32 metres, and its intrinsics."""
+    def load_view(self, scene: _Scene, view: int, size: tuple[int, int] | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, Intrinsics]:
+        """One view at the training resolution (or ``size`` = (W, H)): rgb (H, W, 3) float32 [0, 1], class ids
+        (H, W) int64, planar depth (H, W) float32 metres, and its intrinsics."""
         intr = scene.intrinsics
         shape = (intr.height, intr.width)
         name = f"{view:06d}.png"
         rgb = images.read_rgb(scene.folder / "rgb" / name, shape)
         inst = images.read_label16(scene.folder / "instance" / name, shape)
         depth = images.read_depth(scene.folder / "depth" / name, shape, scene.depth_scale)
-        w, h = self.width, self.height
+        w, h = size if size is not None else (self.width, self.height)
         rgb = _resize_rgb(rgb, w, h).astype(np.float32) / 255.0
         sem = classes_from_instances(_nearest_resize(inst, w, h), scene.class_table).astype(np.int64)
         depth = _nearest_resize(depth, w, h)
@@ -321,12 +326,13 @@ class ViewSegDataset(Dataset):
         pix = sample_pixels(rng, H, W, self.rays_per_image)  # (R,)
         tgt_uv = np.stack([pix % W + 0.5, pix // W + 0.5], -1)  # (R, 2)
 
-        views = [self.load_view(scene, s) for s in sources]
+        Ws, Hs = self.source_width, self.source_height
+        views = [self.load_view(scene, s, (Ws, Hs)) for s in sources]
         Rs, V = self.source_rays_per_image, len(sources)
         s_uv, s_rgb, s_sem, s_depth = [], [], [], []
         for rgb, sem, depth, _ in views:
-            p = sample_pixels(rng, H, W, Rs)  # (Rs,)
-            s_uv.append(np.stack([p % W + 0.5, p // W + 0.5], -1))
+            p = sample_pixels(rng, Hs, Ws, Rs)  # (Rs,)
+            s_uv.append(np.stack([p % Ws + 0.5, p // Ws + 0.5], -1))
             s_rgb.append(rgb.reshape(-1, 3)[p])
             s_sem.append(sem.reshape(-1)[p])
             s_depth.append(depth.reshape(-1)[p])
