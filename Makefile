@@ -77,7 +77,7 @@ demo: install
 	$(BIN)/viewseg-figures $(DEMO_OUT)/results/predictions/finetune $(DEMO_OUT)/dataset --out $(DEMO_OUT)/results/figures
 	$(BIN)/viewseg-video $(DEMO_OUT)/runs/finetune $(DEMO_OUT)/dataset --scene synth_005 --frames $(DEMO_VIDEO_FRAMES) \
 	    --width 64 --height 48 --out $(DEMO_OUT)/results/video_synth_005.gif
-	$(BIN)/viewseg-pointcloud $(DEMO_OUT)/runs/finetune $(DEMO_OUT)/dataset --scene synth_005 \
+	$(BIN)/viewseg-pointcloud $(DEMO_OUT)/runs/finetune $(DEMO_OUT)/dataset --scene synth_005 --grid 64 \
 	    --out $(DEMO_OUT)/results/pointcloud_synth_005.ply
 	@echo "demo outputs in $(DEMO_OUT)/:"
 	@echo "  scenes/synth_*/preview.png         each generated room (top-down cutaway and a corner view)"

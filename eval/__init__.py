@@ -1,4 +1,4 @@
-"""Evaluation of novel-view predictions: semantic and depth metrics, and the noisy-camera perturbation.
+"""Evaluation of novel-view predictions: metrics, evaluation runs, robustness studies, baselines and pictures.
 
 - :mod:`.metrics`: :class:`SemanticConfusion` accumulates ``conf[pred, gt]`` over a dataset and computes
   :class:`SemanticMetrics` (mIoU, fwIoU, mACC, pACC exactly as detectron2's current SemSegEvaluator, plus
@@ -7,6 +7,13 @@
   results in the paper's column order.
 - :class:`CameraNoise` and :func:`perturb_sources` / :func:`perturb_batch` (defined in
   :mod:`viewseg.trajectories.noise`, since training uses them too): the paper's noisy source cameras.
+- :mod:`.evaluate` (``viewseg-eval``): a checkpoint on every pair of a dataset -> :class:`~.evaluate.EvalResult`,
+  reports and saved predictions. :mod:`.robustness` (``viewseg-robustness``): every model at every noise level.
+- :mod:`.cloudseg` and :mod:`.baselines` (``viewseg-baselines``): the CloudSeg-style explicit baseline (labels
+  lifted with depth and z-buffered into the target; holes are :data:`NO_PREDICTION`) and the target-view oracle,
+  both with the 2D network of :mod:`viewseg.train.seg2d`. :mod:`.compare` (``viewseg-compare``): one table.
+- :mod:`.figures`, :mod:`.video`, :mod:`.pointcloud` (``viewseg-figures``, ``viewseg-video``,
+  ``viewseg-pointcloud``): the paper's figure layout, a GIF along a trajectory, a semantic point cloud.
 
 Typical use::
 
