@@ -12,7 +12,8 @@ Study folder::
     robustness.csv    long form: one row per (model, noise level), every semantic and depth metric
     robustness.json   the same, plus the study's settings
     robustness.png    mIoU and depth L1 against the noise level, one line per model
-    runs/<model>/noise<A>/metrics.json   one evaluation each; reused when the settings match (resumable)
+    runs/<model>/noise<A>/metrics.json   one evaluation each; reused when the settings and the checkpoint file
+                                         (path, size, modification time) match (resumable)
 """
 
 from __future__ import annotations
@@ -127,6 +128,12 @@ def _level_dir(out_dir: Path, model: str, level: float) -> Path:
     return out_dir / "runs" / model / f"noise{level:g}"
 
 
+def _checkpoint_id(path: Path) -> str:
+    """The checkpoint's resolved path, size and modification time: a retrained checkpoint is evaluated again."""
+    st = path.stat()
+    return f"{path.resolve()}:{st.st_size}:{st.st_mtime_ns}"
+
+
 def _load_saved(path: Path, settings: StudySettings, checkpoint: str) -> dict | None:
     if not path.is_file():
         return None
@@ -174,7 +181,7 @@ def run_study(
         model = run_cfg = ds = None
         for level in levels:
             level_dir = _level_dir(out, name, level)
-            doc = _load_saved(level_dir / "metrics.json", settings, str(ckpt_path.resolve()))
+            doc = _load_saved(level_dir / "metrics.json", settings, _checkpoint_id(ckpt_path))
             if doc is None:
                 if model is None:
                     model, run_cfg = load_model(ckpt_path, device)
@@ -182,7 +189,7 @@ def run_study(
                 log(f"robustness: {name} at {level:g} deg ({len(ds)} pairs)")
                 noise = CameraNoise(level, translation_m if level > 0 else 0.0, noise_seed)
                 res = evaluate(model, ds, noise, progress=progress)
-                extra = {"study_settings": asdict(settings), "checkpoint": str(ckpt_path.resolve())}
+                extra = {"study_settings": asdict(settings), "checkpoint": _checkpoint_id(ckpt_path)}
                 js, _ = write_report(res, level_dir, name, extra=extra)
                 doc = json.loads(js.read_text())
             else:

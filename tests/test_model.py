@@ -502,11 +502,12 @@ import resource, torch
 from viewseg.model import tune_cpu_allocator
 
 def faults_per_alloc():
-    torch.empty(64 << 20).fill_(1.0)  # 256 MB: above glibc's default mmap threshold
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-    for _ in range(6):
+    for _ in range(2):  # warm-up: 256 MB blocks, above glibc's default mmap threshold (the heap grows once)
         torch.empty(64 << 20).fill_(1.0)
-    return (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 6
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(12):  # the heap's layout may still make one or two of these fault in fresh pages
+        torch.empty(64 << 20).fill_(1.0)
+    return (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 12
 
 default = faults_per_alloc()
 assert tune_cpu_allocator()

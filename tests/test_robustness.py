@@ -2,6 +2,8 @@
 
 import csv
 import json
+import os
+from pathlib import Path
 
 import pytest
 from PIL import Image
@@ -45,6 +47,10 @@ def test_study_writes_tables_plot_and_reuses_results(tiny_run, tiny_dataset_dir,
     assert robustness_main(args) == 0  # again: every evaluation reused
     assert capsys.readouterr().out.count("reusing") == 4
     assert robustness_main([*args, "--max-pairs", "1"]) == 0  # other settings: evaluated again
+    assert "reusing" not in capsys.readouterr().out
+    ckpt = next(Path(tiny_run).glob("checkpoints/last.ckpt"))
+    os.utime(ckpt, ns=(ckpt.stat().st_atime_ns, ckpt.stat().st_mtime_ns + 1))  # as if trained again
+    assert robustness_main([*args, "--max-pairs", "1"]) == 0
     assert "reusing" not in capsys.readouterr().out
 
 

@@ -62,6 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--print-config", action="store_true", help="print the resolved config as YAML and exit")
     p.add_argument("--help-config", action="store_true",
                    help="explain every config key (type, default of the chosen --preset, meaning) and exit")
+    p.add_argument("--default-allocator", action="store_true",
+                   help="on CPU, keep glibc's default malloc settings instead of viewseg.model.tune_cpu_allocator() "
+                        "(which makes CPU steps about 40%% faster and keeps the step's peak memory resident)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -128,6 +131,14 @@ def main(argv: list[str] | None = None) -> int:
     from .checkpoint import CheckpointError
     from .data import DatasetFolderError
     from .trainer import RunFolderError, train
+
+    import torch
+
+    from viewseg.model import tune_cpu_allocator
+
+    on_cpu = cfg.device == "cpu" or (cfg.device == "auto" and not torch.cuda.is_available())
+    if on_cpu and not args.default_allocator:
+        tune_cpu_allocator()
 
     try:
         result = train(cfg, resume=args.resume, init_from=args.init_from, progress=not args.no_progress)
