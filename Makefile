@@ -13,7 +13,7 @@ DEMO_PRETRAIN_STEPS ?= 80
 DEMO_FINETUNE_STEPS ?= 60
 DEMO_EVAL_PAIRS     ?= 6
 DEMO_SEG2D_STEPS    ?= 200
-DEMO_NOISE_LEVELS   ?= 0,5,10
+DEMO_NOISE_LEVELS   ?= 0,2.5,5,7.5,10
 DEMO_VIDEO_FRAMES   ?= 10
 # every evaluation: the held-out room, its first DEMO_EVAL_PAIRS pairs, at 64x48 (full images are slow on a CPU)
 HELDOUT  = --scenes synth_005 --max-pairs $(DEMO_EVAL_PAIRS) --width 64 --height 48
