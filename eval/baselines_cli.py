@@ -39,9 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from viewseg.eval.baselines import evaluate_baselines, write_baselines
-    from viewseg.eval.cli import resolve_device
     from viewseg.eval.evaluate import eval_dataset
     from viewseg.eval.metrics import markdown_table
+    from viewseg.model import resolve_device
     from viewseg.scenes.ply import atomic_write
     from viewseg.train.checkpoint import CheckpointError
     from viewseg.train.data import DatasetFolderError

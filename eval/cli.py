@@ -36,26 +36,16 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def resolve_device(name: str):
-    import torch
-
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(name)
-
-
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from viewseg.eval.evaluate import eval_dataset, evaluate, load_model, write_report
     from viewseg.eval.metrics import markdown_table
-    from viewseg.model import tune_cpu_allocator
+    from viewseg.model import prepare_device
     from viewseg.train.checkpoint import CheckpointError, resolve_checkpoint
     from viewseg.train.data import DatasetFolderError
     from viewseg.trajectories.noise import CameraNoise
 
-    device = resolve_device(args.device)
-    if device.type == "cpu":
-        tune_cpu_allocator()  # about 40% faster model evaluation on CPU (viewseg.model.runtime)
+    device = prepare_device(args.device)  # on CPU: about 40% faster model evaluation (viewseg.model.runtime)
     try:
         ckpt_path = resolve_checkpoint(args.checkpoint)
         model, run_cfg = load_model(ckpt_path, device)

@@ -41,9 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from viewseg.eval.cli import resolve_device
     from viewseg.eval.robustness import parse_levels, parse_models, pivot_table, run_study
-    from viewseg.model import tune_cpu_allocator
+    from viewseg.model import prepare_device
     from viewseg.train.checkpoint import CheckpointError
     from viewseg.train.data import DatasetFolderError
 
@@ -57,9 +56,7 @@ def main(argv: list[str] | None = None) -> int:
         print("viewseg-robustness: give both --width and --height, or neither", file=sys.stderr)
         return 2
     size = (args.width, args.height) if args.width else None
-    device = resolve_device(args.device)
-    if device.type == "cpu":
-        tune_cpu_allocator()
+    device = prepare_device(args.device)
     try:
         result = run_study(models, args.dataset, levels, args.out, args.scenes, args.max_pairs, size, args.label_set,
                            args.noise_seed, args.noise_translation, device, progress=not args.no_progress)

@@ -103,14 +103,11 @@ def _size_problem(args) -> str | None:
 
 def _load(args):
     """(model, dataset of ``args.scene``); raises CheckpointError or DatasetFolderError naming the path."""
-    from viewseg.eval.cli import resolve_device
     from viewseg.eval.evaluate import eval_dataset, load_model
-    from viewseg.model import tune_cpu_allocator
+    from viewseg.model import prepare_device
     from viewseg.train.checkpoint import resolve_checkpoint
 
-    device = resolve_device(args.device)
-    if device.type == "cpu":
-        tune_cpu_allocator()
+    device = prepare_device(args.device)
     model, run_cfg = load_model(resolve_checkpoint(args.checkpoint), device)
     size = None
     if args.width or args.height:  # one of them given: the other stays the run's

@@ -36,7 +36,7 @@ from viewseg.model.projection import (
     sample_features_reference,
     world_to_camera,
 )
-from viewseg.model.runtime import tune_cpu_allocator
+from viewseg.model.runtime import prepare_device, resolve_device, tune_cpu_allocator
 from viewseg.model.rendering import render_weights, volume_render, volume_render_reference
 from viewseg.model.sampling import importance_samples, sample_pdf, stratified_samples
 from viewseg.model.types import ImageResult, PointOutputs, RayOutputs, Rays, RenderResult, SourceFeatures
@@ -71,6 +71,8 @@ __all__ = [
     "sample_features_reference",
     "sample_pdf",
     "stratified_samples",
+    "prepare_device",
+    "resolve_device",
     "tune_cpu_allocator",
     "volume_render",
     "volume_render_reference",

@@ -1,4 +1,5 @@
-"""Process-level tuning for running the model on a CPU (opt-in: call it from an entry point, never at import).
+"""Process-level set-up of the commands that run a model: the device, and tuning for a CPU (call these from an
+entry point, never at import).
 
 The implicit function allocates many (points x 128) float tensors per step (about 130 MB each at the paper's
 sizes). glibc serves every block above its mmap threshold with a fresh ``mmap`` and unmaps it on free, so each
@@ -33,3 +34,20 @@ def tune_cpu_allocator(keep_bytes: int = 1 << 30) -> bool:
         return False
     keep = int(min(keep_bytes, 2**31 - 1))
     return mallopt(_M_MMAP_THRESHOLD, keep) == 1 and mallopt(_M_TRIM_THRESHOLD, keep) == 1
+
+
+def resolve_device(name: str):
+    """``auto`` -> CUDA when available, else the CPU; any other name -> ``torch.device(name)`` (cpu, cuda:1 ...)."""
+    import torch
+
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def prepare_device(name: str):
+    """:func:`resolve_device`, then :func:`tune_cpu_allocator` when that is the CPU (for model-running commands)."""
+    device = resolve_device(name)
+    if device.type == "cpu":
+        tune_cpu_allocator()
+    return device

@@ -517,3 +517,11 @@ assert default > 30_000 and tuned < 0.3 * default, (default, tuned)  # 65536 pag
 """
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_resolve_device_names():
+    from viewseg.model import resolve_device
+
+    assert resolve_device("cpu") == torch.device("cpu")
+    assert resolve_device("cuda:1") == torch.device("cuda", 1)  # a name only: nothing is allocated
+    assert resolve_device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")

@@ -132,12 +132,9 @@ def main(argv: list[str] | None = None) -> int:
     from .data import DatasetFolderError
     from .trainer import RunFolderError, train
 
-    import torch
+    from viewseg.model import resolve_device, tune_cpu_allocator
 
-    from viewseg.model import tune_cpu_allocator
-
-    on_cpu = cfg.device == "cpu" or (cfg.device == "auto" and not torch.cuda.is_available())
-    if on_cpu and not args.default_allocator:
+    if resolve_device(cfg.device).type == "cpu" and not args.default_allocator:
         tune_cpu_allocator()
 
     try:

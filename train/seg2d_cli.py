@@ -48,6 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     from viewseg.labelmaps import get_label_set
+    from viewseg.model import resolve_device
     from viewseg.model.seg2d import Seg2DConfig
     from viewseg.train.checkpoint import CheckpointError
     from viewseg.train.data import DatasetFolderError
@@ -64,8 +65,7 @@ def main(argv: list[str] | None = None) -> int:
                                depth_weight=args.depth_weight, seed=args.seed,
                                checkpoint_every=args.checkpoint_every, out_dir=str(args.out))
         last = train_seg2d(cfg, resume=args.resume, progress=not args.no_progress,
-                           device=("cuda" if torch.cuda.is_available() else "cpu") if args.device == "auto"
-                           else args.device)
+                           device=str(resolve_device(args.device)))
     except (ValueError, DatasetFolderError, CheckpointError) as e:
         print(f"viewseg-train-2d: {e}", file=sys.stderr)
         return 2
