@@ -29,10 +29,10 @@ import torch
 import torch.nn.functional as F
 
 from viewseg.eval.cloudseg import cloudseg_predict
-from viewseg.eval.evaluate import EvalResult
+from viewseg.eval.evaluate import EvalResult, source_poses
 from viewseg.eval.metrics import DepthAccumulator, SemanticConfusion
 from viewseg.labelmaps import IGNORE_INDEX
-from viewseg.trajectories.noise import CameraNoise, perturb_sources
+from viewseg.trajectories.noise import CameraNoise
 
 #: Variant name -> one-line description (the table's model column uses the name).
 VARIANTS: dict[str, str] = {
@@ -64,10 +64,9 @@ def evaluate_baselines(seg2d, dataset, variants: Sequence[str] = tuple(VARIANTS)
     sem_acc = {v: SemanticConfusion(ls.num_classes) for v in variants}
     depth_acc = {v: DepthAccumulator() for v in variants}
     H, W = dataset.height, dataset.width
-    noisy = noise is not None and noise.rotation_deg + noise.translation_m > 0
     for i in tqdm(range(len(dataset)), desc="baselines", unit="pair", disable=not progress, leave=False):
         s = dataset.sample(i, epoch=0, include_full_target=True)
-        src_c2w = perturb_sources(s.src_c2w, noise, key=f"{s.scene}:{s.target}") if noisy else s.src_c2w
+        src_c2w = source_poses(s, noise)  # as ViewSeg's evaluation: the same draws
         scene = dataset.scenes[dataset.items[i][0]]
         src_size = (dataset.source_width, dataset.source_height)  # the 2D network's training resolution
         src_out = seg2d.predict(s.src_rgb.to(device))
@@ -91,7 +90,7 @@ def evaluate_baselines(seg2d, dataset, variants: Sequence[str] = tuple(VARIANTS)
                 sem, depth = sp.semantic, sp.depth
             sem_acc[v].update(sem, gt_sem)
             depth_acc[v].update(depth, gt_depth, gt_sem, stuff_ids=ls.stuff_ids)
-    level = float(noise.rotation_deg) if noisy else 0.0
+    level = 0.0 if noise is None else float(noise.rotation_deg)
     return {v: EvalResult(sem_acc[v].compute(ls.stuff_ids, ls.class_names), depth_acc[v].compute(), len(dataset),
                           ls.name, level) for v in variants}
 

@@ -53,18 +53,35 @@ def load_model(checkpoint: str | Path, device: str | torch.device = "cpu"):
     return model.to(device).eval(), ckpt.config
 
 
+def source_poses(sample, noise: CameraNoise | None):
+    """The source cameras a model is given for ``sample`` in evaluation: (V, 4, 4) c2w_opencv, perturbed by
+    ``noise`` with the pair's key ``"scene:target"`` (the same draws for every model), or exact without noise."""
+    if noise is None or noise.rotation_deg + noise.translation_m <= 0:
+        return sample.src_c2w
+    return perturb_sources(sample.src_c2w, noise, key=f"{sample.scene}:{sample.target}")
+
+
+def predict_pair(model, dataset, index: int, noise: CameraNoise | None = None, chunk: int = 4096):
+    """Pair ``index`` of ``dataset`` (with its whole target) and the model's rendering of its target from the
+    source views only: ``(PairSample, ImageResult)`` at the dataset's target resolution."""
+    from viewseg.model import render_image
+
+    s = dataset.sample(index, epoch=0, include_full_target=True)
+    out = render_image(model, s.src_rgb, s.src_K, source_poses(s, noise), s.tgt_K, s.tgt_c2w, dataset.height,
+                       dataset.width, chunk=chunk)
+    return s, out
+
+
 def evaluate(model, dataset, noise: CameraNoise | None = None, save_dir: str | Path | None = None,
              chunk: int = 4096, progress: bool = True) -> EvalResult:
     """Metrics of ``model`` over every pair of ``dataset`` (a :class:`viewseg.train.ViewSegDataset`).
 
-    ``noise`` perturbs the source cameras only, keyed by ``"scene:target"`` so that every model sees the same
-    noise for the same pair. With ``save_dir``: ``<scene>/semantic/<target>.png`` (uint8 class ids, 255 never
+    ``noise`` perturbs the source cameras only (:func:`source_poses`), so that every model sees the same noise
+    for the same pair. With ``save_dir``: ``<scene>/semantic/<target>.png`` (uint8 class ids, 255 never
     predicted), ``<scene>/depth/<target>.png`` (uint16 mm) and ``<scene>/rgb/<target>.png`` (8-bit colour) plus
     ``predictions.json`` listing each pair.
     """
     from tqdm import tqdm
-
-    from viewseg.model import render_image
 
     ls = dataset.label_set
     sem_acc = SemanticConfusion(ls.num_classes)
@@ -72,12 +89,7 @@ def evaluate(model, dataset, noise: CameraNoise | None = None, save_dir: str | P
     preds: list[dict] = []
     save = Path(save_dir) if save_dir is not None else None
     for i in tqdm(range(len(dataset)), desc="evaluate", unit="pair", disable=not progress, leave=False):
-        s = dataset.sample(i, epoch=0, include_full_target=True)
-        src_c2w = s.src_c2w
-        if noise is not None and noise.rotation_deg + noise.translation_m > 0:
-            src_c2w = perturb_sources(src_c2w, noise, key=f"{s.scene}:{s.target}")
-        out = render_image(model, s.src_rgb, s.src_K, src_c2w, s.tgt_K, s.tgt_c2w, dataset.height, dataset.width,
-                           chunk=chunk)
+        s, out = predict_pair(model, dataset, i, noise, chunk)
         pred_sem = out.semantic.cpu().numpy()  # (H, W)
         pred_depth = out.depth.float().cpu().numpy()  # (H, W) metres
         gt_sem = s.tgt_sem_full.numpy()

@@ -23,7 +23,7 @@ from PIL import Image
 from viewseg.eval.figures import DEPTH_RANGE_M, PANEL_GAP, as_uint8, text_strip, upscale_nearest, log_depth_colormap
 from viewseg.labelmaps import colorize
 from viewseg.scenes.ply import atomic_write
-from viewseg.trajectories.noise import CameraNoise, perturb_sources
+from viewseg.trajectories.noise import CameraNoise
 
 #: Height of the caption strip above the panels, pixels.
 CAPTION_HEIGHT = 16
@@ -125,7 +125,7 @@ def trajectory_video(model, dataset, scene: str, out_path: str | Path, num_frame
     """
     from tqdm import tqdm
 
-    from viewseg.model import render_image
+    from viewseg.eval.evaluate import predict_pair
 
     if fps <= 0:
         raise ValueError(f"fps must be > 0, got {fps}")
@@ -134,12 +134,7 @@ def trajectory_video(model, dataset, scene: str, out_path: str | Path, num_frame
     scale = auto_scale(dataset.width) if scale is None else int(scale)
     frames = []
     for index, target in tqdm(picked, desc=f"video {scene}", unit="frame", disable=not progress, leave=False):
-        s = dataset.sample(index, epoch=0, include_full_target=True)
-        src_c2w = s.src_c2w  # (V, 4, 4)
-        if noise is not None and noise.rotation_deg + noise.translation_m > 0:
-            src_c2w = perturb_sources(src_c2w, noise, key=f"{s.scene}:{s.target}")
-        out = render_image(model, s.src_rgb, s.src_K, src_c2w, s.tgt_K, s.tgt_c2w, dataset.height, dataset.width,
-                           chunk=chunk)
+        s, out = predict_pair(model, dataset, index, noise, chunk)  # as in evaluation
         frames.append(frame_image(
             s.tgt_rgb_full.permute(1, 2, 0).numpy(),  # (H, W, 3) float [0, 1]
             out.rgb.float().clamp(0, 1).cpu().numpy(),  # (H, W, 3)
