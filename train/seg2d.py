@@ -34,6 +34,7 @@ from viewseg.scenes.ply import atomic_write
 
 from . import checkpoint as ckpt_io
 from .data import ViewSegDataset
+from .trainer import trim_metrics
 
 #: ``config["kind"]`` of a 2D-network checkpoint (ViewSeg checkpoints have none).
 SEG2D_KIND = "seg2d"
@@ -169,10 +170,7 @@ def train_seg2d(cfg: Seg2DTrainConfig, resume: bool = False, progress: bool = Tr
                                 config=config, sampler_state={}, rng_states=[ckpt_io.capture_rng()])
 
     metrics = run / "metrics.jsonl"
-    if metrics.exists():  # drop records a killed run logged after its last checkpoint
-        keep = [ln for ln in metrics.read_text().splitlines() if ln.strip() and json.loads(ln)["step"] <= step]
-        with atomic_write(metrics) as f:
-            f.write("".join(ln + "\n" for ln in keep).encode())
+    trim_metrics(metrics, step)  # drop records a killed run logged after its last checkpoint
     net.train()
     with open(metrics, "a") as mf, tqdm(total=cfg.steps, initial=step, desc="train-2d", unit="step",
                                          disable=not progress) as bar:

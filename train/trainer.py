@@ -219,7 +219,7 @@ def _mean_terms(terms: dict[str, float], info: DistInfo) -> dict[str, float]:
     return {k: float(v) / info.world_size for k, v in zip(keys, t)}
 
 
-def _trim_metrics(path: Path, last_step: int) -> None:
+def trim_metrics(path: Path, last_step: int) -> None:
     """Drop records after ``last_step`` (logged by a run killed before its next checkpoint)."""
     if not path.exists():
         return
@@ -318,7 +318,7 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
         from torch.utils.tensorboard import SummaryWriter
 
         writer = SummaryWriter(str(run_dir / "logs"), purge_step=step if state is not None else None)
-        _trim_metrics(run_dir / "metrics.jsonl", step)
+        trim_metrics(run_dir / "metrics.jsonl", step)
         metrics_file = open(run_dir / "metrics.jsonl", "a")
     n_params = sum(p.numel() for p in model.parameters())
     log(f"viewseg-train: {len(dataset)} pairs from {len(dataset.scenes)} scene(s) at {d.width}x{d.height}, "
