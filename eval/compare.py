@@ -15,6 +15,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from viewseg.eval.evaluate import EvalResult
 from viewseg.eval.metrics import DepthMetrics, SemanticMetrics, markdown_table
 from viewseg.eval.robustness import DEPTH_FIELDS, SEMANTIC_FIELDS
 from viewseg.scenes.ply import atomic_write
@@ -47,9 +48,9 @@ def read_report(spec: str) -> Report:
         raise ReportError(f"{path}: no metrics.json (write one with viewseg-eval or viewseg-baselines)")
     try:
         doc = json.loads(path.read_text())
-        return Report(name or doc.get("model") or Path(folder).name, path, int(doc["num_pairs"]), doc["label_set"],
-                      float(doc.get("camera_noise_deg", 0.0)), SemanticMetrics.from_dict(doc["semantic"]),
-                      DepthMetrics.from_dict(doc["depth"]))
+        res = EvalResult.from_dict(doc)
+        return Report(name or doc.get("model") or Path(folder).name, path, res.num_pairs, res.label_set,
+                      res.camera_noise_deg, res.semantic, res.depth)
     except (json.JSONDecodeError, KeyError, TypeError) as e:
         raise ReportError(f"{path}: not a viewseg metrics report ({type(e).__name__}: {e})") from e
 

@@ -37,6 +37,12 @@ class EvalResult:
         return {"num_pairs": self.num_pairs, "label_set": self.label_set, "camera_noise_deg": self.camera_noise_deg,
                 "semantic": self.semantic.to_dict(), "depth": self.depth.to_dict()}
 
+    @classmethod
+    def from_dict(cls, d: dict) -> "EvalResult":
+        """Inverse of :meth:`to_dict`, e.g. from a ``metrics.json`` (KeyError / TypeError when it is not one)."""
+        return cls(SemanticMetrics.from_dict(d["semantic"]), DepthMetrics.from_dict(d["depth"]),
+                   int(d["num_pairs"]), d["label_set"], float(d.get("camera_noise_deg", 0.0)))
+
 
 def load_model(checkpoint: str | Path, device: str | torch.device = "cpu"):
     """The model of a training checkpoint (file or run folder), in eval mode, and the run's config dict.

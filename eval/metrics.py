@@ -74,19 +74,35 @@ def _to_numpy(x) -> np.ndarray:
     return np.asarray(x)
 
 
-def _nan_to_none(v):
+def json_ready(v):
+    """``v`` for JSON, recursively: NaN -> None (JSON has no NaN), dict keys -> str, tuples -> lists."""
     if isinstance(v, float) and math.isnan(v):
         return None
     if isinstance(v, dict):
-        return {str(k): _nan_to_none(x) for k, x in v.items()}
+        return {str(k): json_ready(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [json_ready(x) for x in v]
     return v
+
+
+class _JsonRecord:
+    """``to_dict`` / ``from_dict`` of a metrics dataclass (NaN <-> None), e.g. for ``metrics.json``."""
+
+    def to_dict(self) -> dict:
+        """JSON-ready: NaN -> None, dict keys -> str."""
+        return json_ready(asdict(self))
+
+    @classmethod
+    def from_dict(cls, d: Mapping):
+        """Inverse of :meth:`to_dict` (None -> NaN)."""
+        return cls(**{k: (math.nan if d[k] is None else d[k]) for k in cls.__dataclass_fields__})
 
 
 # ----------------------------------------------------------------------------------------------- semantics
 
 
 @dataclass(frozen=True)
-class SemanticMetrics:
+class SemanticMetrics(_JsonRecord):
     """Semantic segmentation results over a dataset. Percent; NaN where undefined (e.g. no pixels)."""
 
     miou: float
@@ -108,15 +124,6 @@ class SemanticMetrics:
     """Accuracy of every class present in the ground truth, same keys."""
     num_pixels: int
     """Pixels counted (ignored ground truth excluded)."""
-
-    def to_dict(self) -> dict:
-        """JSON-ready: NaN -> None, dict keys -> str."""
-        return {k: _nan_to_none(v) for k, v in asdict(self).items()}
-
-    @classmethod
-    def from_dict(cls, d: Mapping) -> "SemanticMetrics":
-        """Inverse of :meth:`to_dict` (None -> NaN), e.g. from a ``metrics.json``."""
-        return cls(**{k: (math.nan if d[k] is None else d[k]) for k in cls.__dataclass_fields__})
 
 
 def _ratio(num: float, den: float) -> float:
@@ -310,7 +317,7 @@ _GROUPS = ("", "_t", "_s")  # all valid pixels, things, stuff
 
 
 @dataclass(frozen=True)
-class DepthMetrics:
+class DepthMetrics(_JsonRecord):
     """Depth results pooled over every valid pixel of a dataset; NaN where a group has no pixels.
 
     Suffix ``_t``: pixels whose true label is a thing; ``_s``: wall / floor / ceiling pixels.
@@ -340,15 +347,6 @@ class DepthMetrics:
     """Valid pixels counted."""
     num_pixels_t: int
     num_pixels_s: int
-
-    def to_dict(self) -> dict:
-        """JSON-ready: NaN -> None."""
-        return {k: _nan_to_none(v) for k, v in asdict(self).items()}
-
-    @classmethod
-    def from_dict(cls, d: Mapping) -> "DepthMetrics":
-        """Inverse of :meth:`to_dict` (None -> NaN), e.g. from a ``metrics.json``."""
-        return cls(**{k: (math.nan if d[k] is None else d[k]) for k in cls.__dataclass_fields__})
 
 
 class DepthAccumulator:

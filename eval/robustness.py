@@ -25,7 +25,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from viewseg.eval.metrics import DepthMetrics, SemanticMetrics, format_metric, markdown_table
+from viewseg.eval.metrics import DepthMetrics, SemanticMetrics, format_metric, json_ready, markdown_table
 from viewseg.scenes.ply import atomic_write
 from viewseg.trajectories.noise import CameraNoise
 
@@ -61,6 +61,11 @@ class RobustnessRow:
     num_pairs: int
     semantic: SemanticMetrics
     depth: DepthMetrics
+
+    @classmethod
+    def of(cls, model: str, checkpoint: str, noise_deg: float, result) -> "RobustnessRow":
+        """The row of one :class:`~viewseg.eval.evaluate.EvalResult`."""
+        return cls(model, checkpoint, noise_deg, result.num_pairs, result.semantic, result.depth)
 
     def flat(self) -> dict:
         """The CSV row: model, noise_deg, num_pairs, then every semantic and depth field."""
@@ -167,7 +172,7 @@ def run_study(
         checkpoints: ``{model name: checkpoint file or run folder}``, in table order.
         size: (width, height) of the evaluation; default each run's training resolution.
     """
-    from viewseg.eval.evaluate import eval_dataset, evaluate, load_model, write_report
+    from viewseg.eval.evaluate import EvalResult, eval_dataset, evaluate, load_model, write_report
     from viewseg.train.checkpoint import resolve_checkpoint
 
     out = Path(out_dir)
@@ -190,12 +195,11 @@ def run_study(
                 noise = CameraNoise(level, translation_m if level > 0 else 0.0, noise_seed)
                 res = evaluate(model, ds, noise, progress=progress)
                 extra = {"study_settings": asdict(settings), "checkpoint": _checkpoint_id(ckpt_path)}
-                js, _ = write_report(res, level_dir, name, extra=extra)
-                doc = json.loads(js.read_text())
+                write_report(res, level_dir, name, extra=extra)
             else:
                 log(f"robustness: {name} at {level:g} deg: reusing {level_dir / 'metrics.json'}")
-            rows.append(RobustnessRow(name, str(ckpt_path), level, int(doc["num_pairs"]),
-                                      SemanticMetrics.from_dict(doc["semantic"]), DepthMetrics.from_dict(doc["depth"])))
+                res = EvalResult.from_dict(doc)
+            rows.append(RobustnessRow.of(name, str(ckpt_path), level, res))
     result = RobustnessResult(rows, list(checkpoints), levels, settings)
     write_study(result, out)
     return result
@@ -281,17 +285,6 @@ def plot_study(result: RobustnessResult, path: str | Path) -> Path:
     return path
 
 
-def _jsonable(v):
-    """NaN -> None, recursively (JSON has no NaN)."""
-    if isinstance(v, float) and v != v:
-        return None
-    if isinstance(v, dict):
-        return {k: _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    return v
-
-
 def write_study(result: RobustnessResult, out_dir: str | Path) -> dict[str, Path]:
     """Write robustness.md / .csv / .json / .png into ``out_dir`` (atomically); returns their paths."""
     out = Path(out_dir)
@@ -300,7 +293,7 @@ def write_study(result: RobustnessResult, out_dir: str | Path) -> dict[str, Path
              "png": out / "robustness.png"}
     doc = {"settings": asdict(result.settings), "models": result.models, "levels": result.levels,
            "rows": [{**r.flat(), "checkpoint": r.checkpoint} for r in result.rows]}
-    doc = _jsonable(doc)
+    doc = json_ready(doc)
     for key, text in (("md", study_markdown(result)), ("csv", study_csv(result)),
                       ("json", json.dumps(doc, indent=1) + "\n")):
         with atomic_write(paths[key]) as f:
