@@ -1,9 +1,11 @@
-"""From Replica class names to every label set, and between label sets.
+"""The tables between vocabularies: Replica class names -> NYU-40, and NYU-40 -> ViewSeg's 37 classes / NYU-13.
 
-The chain is fixed::
+Every label set is reached through NYU-40::
 
-    Replica class name --REPLICA_TO_NYU40--> NYU-40 id --NYU40_TO_NYU37 / NYU40_TO_NYU13--> nyu37 / nyu13 id
-    Replica class name --REPLICA_CLASS_IDS--> replica id            (pseudo-classes -> IGNORE_INDEX)
+    Replica class name --REPLICA_TO_NYU40--> NYU-40 id --LabelSet.from_nyu40--> id of the set
+    Replica class name --(the source vocabulary, Replica's own set)--> replica id   (pseudo-classes -> IGNORE_INDEX)
+
+The records that use these tables are in :mod:`.registry`; the functions that follow the chain in :mod:`.lookup`.
 
 Replica has no official NYU-40 table. :data:`REPLICA_TO_NYU40` is the project's own: it starts from a
 third-party table over the 88 names that occur in the 18 scenes (anything it leaves out -> 40 otherprop),
@@ -16,15 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .nyu import NYU37_NUM_CLASSES, NYU40_CLASSES, NYU40_TO_NYU13_LIST, NYU40_UNLABELED
-from .replica import REPLICA_CLASS_IDS, REPLICA_PSEUDO_CLASSES
-from .sets import IGNORE_INDEX, LabelSet, get_label_set
-
-
-class UnknownClassError(KeyError, ValueError):
-    """A class name that is neither a Replica class nor a pseudo-class (catchable as KeyError or ValueError)."""
-
-    def __str__(self) -> str:  # KeyError would print the message in quotes
-        return str(self.args[0]) if self.args else ""
+from .sets import IGNORE_INDEX
 
 # fmt: off
 #: Replica class or pseudo-class name -> NYU-40 id (0 = unlabeled, which every set maps to IGNORE_INDEX).
@@ -151,75 +145,3 @@ NYU40_TO_NYU37.flags.writeable = False
 #: NYU-40 id (index 0..40) -> NYU-13 id 1..13; 0 -> IGNORE_INDEX. ``(41,) uint8``, read-only.
 NYU40_TO_NYU13: np.ndarray = np.array([IGNORE_INDEX, *NYU40_TO_NYU13_LIST], dtype=np.uint8)
 NYU40_TO_NYU13.flags.writeable = False
-
-
-def nyu40_to(label_set: str | LabelSet) -> np.ndarray:
-    """Lookup table NYU-40 id -> id in ``label_set`` (``"nyu40"``, ``"nyu37"`` or ``"nyu13"``).
-
-    Returns:
-        ``(41,) uint8``, read-only, index = NYU-40 id 0..40; unlabeled (0) and ids outside the set -> IGNORE_INDEX.
-    """
-    ls = get_label_set(label_set)
-    if ls.name == "nyu40":
-        table = np.arange(len(NYU40_CLASSES) + 1, dtype=np.uint8)
-        table[NYU40_UNLABELED] = IGNORE_INDEX
-        table.flags.writeable = False
-        return table
-    if ls.name == "nyu37":
-        return NYU40_TO_NYU37
-    if ls.name == "nyu13":
-        return NYU40_TO_NYU13
-    raise ValueError(f"no mapping from NYU-40 to label set {ls.name!r} (NYU-40 reaches nyu40, nyu37, nyu13)")
-
-
-def class_id_of(class_name: str, label_set: str | LabelSet) -> int:
-    """Id of the Replica class or pseudo-class ``class_name`` in ``label_set``; IGNORE_INDEX when it has none.
-
-    In ``"replica"`` this is Replica's own class id (1..101; pseudo-classes -> IGNORE_INDEX); in the NYU sets it
-    goes through :data:`REPLICA_TO_NYU40`.
-
-    Raises:
-        UnknownClassError: (a ``KeyError`` and a ``ValueError``) ``class_name`` is neither a Replica class nor a
-            pseudo-class; the message names it.
-        ValueError: unknown label set.
-    """
-    ls = get_label_set(label_set)
-    if class_name not in REPLICA_TO_NYU40:
-        raise UnknownClassError(
-            f"unknown Replica class name {class_name!r}: not one of the 101 Replica classes nor a pseudo-class "
-            f"({', '.join(REPLICA_PSEUDO_CLASSES)})"
-        )
-    if ls.name == "replica":
-        return REPLICA_CLASS_IDS.get(class_name, IGNORE_INDEX)
-    return int(nyu40_to(ls)[REPLICA_TO_NYU40[class_name]])
-
-
-def conversion_table(src: str | LabelSet, dst: str | LabelSet) -> np.ndarray:
-    """Lookup table from class ids of ``src`` to class ids of ``dst``: ``dst_image = table[src_image]``.
-
-    Supported: any set to itself; ``replica`` -> ``nyu40`` / ``nyu37`` / ``nyu13``; ``nyu40`` -> ``nyu37`` /
-    ``nyu13``; ``nyu37`` -> ``nyu40`` / ``nyu13``. Other directions lose information and raise ``ValueError``.
-
-    Returns:
-        ``(256,) uint8`` indexed by any uint8 value; IGNORE_INDEX and ids ``src`` never produces -> IGNORE_INDEX.
-    """
-    s, d = get_label_set(src), get_label_set(dst)
-    table = np.full(256, IGNORE_INDEX, dtype=np.uint8)
-    valid = np.array(sorted(s.valid_ids))  # (V,)
-    if s.name == d.name:
-        table[valid] = valid
-        return table
-    if s.name == "replica":
-        src_to_nyu40 = {i: REPLICA_TO_NYU40[s.class_names[i]] for i in s.valid_ids}
-    elif s.name == "nyu40":
-        src_to_nyu40 = {i: i for i in s.valid_ids}
-    elif s.name == "nyu37":
-        src_to_nyu40 = {i: i + 1 for i in s.valid_ids}
-    else:
-        src_to_nyu40 = None
-    if src_to_nyu40 is None or d.name == "replica":
-        raise ValueError(f"no conversion from label set {s.name!r} to {d.name!r}")
-    to_dst = nyu40_to(d)  # (41,)
-    for i, j in src_to_nyu40.items():
-        table[i] = to_dst[j]
-    return table

@@ -1,45 +1,33 @@
-"""Label sets: the vocabularies a class image can be written in, with the project's one ignore value.
+"""Label-value conventions and the label-set record.
 
 A class image is ``(H, W) uint8``; every pixel holds either a class id of one label set or
 :data:`IGNORE_INDEX` (255). There is no other "void" value anywhere in viewseg: unlabeled, undefined,
 pseudo-classes, classes outside the set and "no object hit" all become 255, and losses / metrics ignore 255.
+A *prediction* may also hold :data:`NO_PREDICTION` (-1) where a method produced nothing (CloudSeg's holes).
 
-Sets (``get_label_set(name)``):
-
-============  ============  =====================  ===========================================
-name          ids produced  num_classes            stuff (wall, floor, ceiling)
-============  ============  =====================  ===========================================
-``replica``   1..101        102 (0 unused)         93, 40, 31
-``nyu40``     1..40         41 (0 unused)          1, 2, 22
-``nyu37``     0..36         37                     0, 1, 21
-``nyu13``     1..13         14 (0 unused)          12, 5, 3
-============  ============  =====================  ===========================================
-
-Every other produced id is a *thing*.
+A label set is one :class:`LabelSet` record: its class names, how NYU-40 ids map onto its ids (every set is
+reached through NYU-40), its stuff classes and the seed of its palette; everything else (valid ids, stuff ids,
+the conversion back to NYU-40 where one exists, the palette) is derived and checked here. The records of the
+project's sets and the registry they are looked up in are in :mod:`.registry`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import lru_cache
+from types import MappingProxyType
 
 import numpy as np
 
-from .nyu import (
-    NYU13_CEILING,
-    NYU13_CLASSES,
-    NYU13_FLOOR,
-    NYU13_WALL,
-    NYU37_NUM_CLASSES,
-    NYU40_CEILING,
-    NYU40_CLASSES,
-    NYU40_FLOOR,
-    NYU40_WALL,
-)
-from .replica import REPLICA_CLASS_IDS, REPLICA_CLASSES
+from .nyu import NYU40_CLASSES, NYU40_UNLABELED
+from .replica import REPLICA_CLASS_IDS
 
 #: The single ignore / void value of every class image (uint8). Losses use ``ignore_index=IGNORE_INDEX``.
 IGNORE_INDEX: int = 255
+
+#: The prediction value of a pixel a method left empty (a hole): wrong for its true class, no class's false positive.
+#: Only predictions carry it (int arrays); ground truth never does. See :mod:`viewseg.eval.metrics`.
+NO_PREDICTION: int = -1
 
 #: Colour of :data:`IGNORE_INDEX` (and of ids a set never produces) in :func:`~.lookup.colorize`.
 IGNORE_COLOR: tuple[int, int, int] = (0, 0, 0)
@@ -47,8 +35,8 @@ IGNORE_COLOR: tuple[int, int, int] = (0, 0, 0)
 #: Name given to ids that a set never produces (e.g. 0 in the 1-based sets).
 UNUSED_NAME = "unused"
 
-#: Names accepted by :func:`get_label_set`.
-LABEL_SET_NAMES: tuple[str, ...] = ("replica", "nyu40", "nyu37", "nyu13")
+#: Number of rows of a table indexed by NYU-40 id (0 unlabeled, 1..40).
+NYU40_TABLE_SIZE = len(NYU40_CLASSES) + 1
 
 #: NYU-40 colours as used by ScanNet's ``create_color_palette`` (row = NYU-40 id; row 0 unlabeled = black).
 NYU40_COLORS: tuple[tuple[int, int, int], ...] = (
@@ -63,49 +51,105 @@ NYU40_COLORS: tuple[tuple[int, int, int], ...] = (
     (227, 119, 194), (213, 92, 176), (94, 106, 211), (82, 84, 163), (100, 85, 144),  # 36-40 bathtub..otherprop
 )
 
-#: NYU-13 id -> NYU-40 id whose colour it borrows, so e.g. "bed" looks the same in both sets.
-_NYU13_COLOR_FROM_NYU40: dict[int, int] = {
-    1: 4, 2: 23, 3: 22, 4: 5, 5: 2, 6: 39, 7: 40, 8: 11, 9: 6, 10: 7, 11: 25, 12: 1, 13: 9,
-}
-
 
 @dataclass(frozen=True)
 class LabelSet:
-    """One vocabulary of class ids.
+    """One label set: a vocabulary of class ids and how it is reached from NYU-40.
 
-    Fields:
-        name:        the set's name, one of :data:`LABEL_SET_NAMES`.
-        class_names: name of every class id ``0 .. num_classes - 1``; ids never produced are named ``"unused"``.
-        stuff_ids:   ids of wall, floor and ceiling in this set.
-        valid_ids:   ids a class image of this set may hold besides :data:`IGNORE_INDEX` (the set's whole
-                     vocabulary, whether or not Replica's table reaches every one of them).
-        palette:     ``(num_classes, 3) uint8`` RGB, read-only; unique among ``valid_ids`` and never
-                     :data:`IGNORE_COLOR`; rows of unused ids are black.
+    Every set but one is defined by a table *from* NYU-40 (``from_nyu40``); Replica class names reach it as
+    ``name -> NYU-40 id (REPLICA_TO_NYU40) -> from_nyu40``. The exception is the *source vocabulary*, Replica's
+    own set: NYU-40 cannot reach it, so it has no ``from_nyu40``; its class names are Replica class names (its
+    ids are Replica's class ids) and it states ``to_nyu40`` instead, the first leg of a conversion out of it.
+
+    Given fields (what a record states):
+        name:              registry key, e.g. ``"nyu37"``.
+        class_names:       name of every class id ``0 .. num_classes - 1``; ids the set never produces are named
+                           ``"unused"``. ``num_classes`` (the classifier's output size) is its length.
+        from_nyu40:        ``(41,)`` NYU-40 id 0..40 -> id of this set, or :data:`IGNORE_INDEX` for NYU-40 ids
+                           the set ignores (always unlabeled 0; e.g. 38..40 in ``nyu37``). ``None`` only for the
+                           source vocabulary.
+        to_nyu40:          only for the source vocabulary: ``(num_classes,)`` id -> NYU-40 id (0 for unused
+                           ids). For every other set it is derived: the inverse of ``from_nyu40`` where that is
+                           one-to-one onto the set's ids (``nyu40``, ``nyu37``), else ``None`` (no conversion
+                           out of the set, e.g. ``nyu13``).
+        palette_from_nyu40: palette seed: id -> NYU-40 id whose colour (:data:`NYU40_COLORS`) the id takes.
+                           Other produced ids get generated colours (:func:`spread_palette`, distinct from the
+                           seeded ones and from black); unused ids are black.
+        stuff_names:       class names of the stuff classes (wall, floor, ceiling unless the set lacks one).
+        description:       one line for documentation.
+
+    Derived fields:
+        valid_ids:  ids a class image of this set may hold besides :data:`IGNORE_INDEX`: every id not named
+                    ``"unused"`` (the whole vocabulary, whether or not Replica's classes reach every one of them).
+        stuff_ids:  ids of ``stuff_names``.
+        palette:    ``(num_classes, 3) uint8`` RGB, read-only; unique among ``valid_ids`` and never
+                    :data:`IGNORE_COLOR`; rows of unused ids are black.
+        ``from_nyu40`` and ``to_nyu40`` are stored as read-only uint8 arrays.
+
+    Raises:
+        ValueError: at construction, naming the set and the problem (tables of the wrong shape or reaching ids
+            the set does not have, unknown stuff names, colliding colours, ...).
     """
 
     name: str
     class_names: tuple[str, ...]
-    stuff_ids: frozenset[int]
-    valid_ids: frozenset[int]
-    palette: np.ndarray = field(compare=False, repr=False)
+    from_nyu40: np.ndarray | None = field(default=None, compare=False, repr=False)
+    to_nyu40: np.ndarray | None = field(default=None, compare=False, repr=False)
+    palette_from_nyu40: Mapping[int, int] = field(default_factory=dict, compare=False, repr=False)
+    stuff_names: tuple[str, ...] = ("wall", "floor", "ceiling")
+    description: str = field(default="", compare=False)
+    valid_ids: frozenset[int] = field(init=False)
+    stuff_ids: frozenset[int] = field(init=False)
+    palette: np.ndarray = field(init=False, compare=False, repr=False)
+    _id_by_name: Mapping[str, int] = field(init=False, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         n = len(self.class_names)
+        where = f"label set {self.name!r}"
         if not 0 < n <= IGNORE_INDEX:
-            raise ValueError(f"label set {self.name!r}: {n} classes do not fit below IGNORE_INDEX={IGNORE_INDEX}")
-        if not self.valid_ids <= set(range(n)):
-            raise ValueError(f"label set {self.name!r}: valid_ids outside 0..{n - 1}")
-        if not self.stuff_ids <= self.valid_ids:
-            raise ValueError(f"label set {self.name!r}: stuff_ids {sorted(self.stuff_ids)} are not all valid")
-        unused = [i for i in range(n) if (i in self.valid_ids) == (self.class_names[i] == UNUSED_NAME)]
-        if unused:
-            raise ValueError(f"label set {self.name!r}: ids {unused} must be named {UNUSED_NAME!r} iff never produced")
-        palette = np.array(self.palette, dtype=np.uint8)  # copy, so the caller's array cannot change ours
-        if palette.shape != (n, 3):
-            raise ValueError(f"label set {self.name!r}: palette shape {palette.shape}, expected ({n}, 3)")
-        valid_colors = palette[sorted(self.valid_ids)]  # (V, 3)
+            raise ValueError(f"{where}: {n} classes do not fit below IGNORE_INDEX={IGNORE_INDEX}")
+        object.__setattr__(self, "class_names", tuple(self.class_names))
+        valid = frozenset(i for i, c in enumerate(self.class_names) if c != UNUSED_NAME)
+        if not valid:
+            raise ValueError(f"{where}: every class is named {UNUSED_NAME!r}")
+        id_by_name = {self.class_names[i]: i for i in sorted(valid)}
+        if len(id_by_name) != len(valid):
+            raise ValueError(f"{where}: class names of produced ids must be unique")
+        missing = [c for c in self.stuff_names if c not in id_by_name]
+        if missing:
+            raise ValueError(f"{where}: stuff names {missing} are not class names of the set")
+        object.__setattr__(self, "valid_ids", valid)
+        object.__setattr__(self, "stuff_ids", frozenset(id_by_name[c] for c in self.stuff_names))
+        object.__setattr__(self, "_id_by_name", MappingProxyType(id_by_name))
+
+        if (self.from_nyu40 is None) == (self.to_nyu40 is None):
+            raise ValueError(f"{where}: give from_nyu40 (a set reached from NYU-40) or to_nyu40 (the source "
+                             "vocabulary), exactly one of them")
+        if self.from_nyu40 is not None:
+            from_nyu40 = _table(self.from_nyu40, NYU40_TABLE_SIZE, valid | {IGNORE_INDEX}, f"{where}: from_nyu40")
+            if from_nyu40[NYU40_UNLABELED] != IGNORE_INDEX:
+                raise ValueError(f"{where}: from_nyu40 must map NYU-40 unlabeled (0) to IGNORE_INDEX")
+            to_nyu40 = _inverse(from_nyu40, valid, n)
+        else:
+            not_replica = sorted(c for c in id_by_name if c not in REPLICA_CLASS_IDS)
+            if not_replica:
+                raise ValueError(f"{where}: a set without from_nyu40 is the source vocabulary, so its class names "
+                                 f"must be Replica class names; not: {not_replica[:5]}")
+            from_nyu40 = None
+            to_nyu40 = _table(self.to_nyu40, n, set(range(NYU40_TABLE_SIZE)), f"{where}: to_nyu40")
+        object.__setattr__(self, "from_nyu40", from_nyu40)
+        object.__setattr__(self, "to_nyu40", to_nyu40)
+
+        seed = dict(self.palette_from_nyu40)
+        bad = {i: j for i, j in seed.items() if i not in valid or not 0 < j < NYU40_TABLE_SIZE}
+        if bad:
+            raise ValueError(f"{where}: palette_from_nyu40 entries {bad} are not produced id -> NYU-40 id 1..40")
+        object.__setattr__(self, "palette_from_nyu40", MappingProxyType(seed))
+        fixed = {i: NYU40_COLORS[j] for i, j in sorted(seed.items())}
+        palette = spread_palette(n, fixed, skip=tuple(i for i in range(n) if i not in valid))
+        valid_colors = palette[sorted(valid)]  # (V, 3)
         if len(np.unique(valid_colors, axis=0)) != len(valid_colors) or (valid_colors == IGNORE_COLOR).all(1).any():
-            raise ValueError(f"label set {self.name!r}: palette colours must be unique and not {IGNORE_COLOR}")
+            raise ValueError(f"{where}: palette colours must be unique and not {IGNORE_COLOR}")
         palette.flags.writeable = False
         object.__setattr__(self, "palette", palette)
 
@@ -119,6 +163,11 @@ class LabelSet:
         """Valid ids that are not stuff."""
         return self.valid_ids - self.stuff_ids
 
+    @property
+    def is_source(self) -> bool:
+        """True for the source vocabulary (Replica's own set): class names are Replica names, no ``from_nyu40``."""
+        return self.from_nyu40 is None
+
     def class_name(self, class_id: int) -> str:
         """Name of ``class_id``; ``"ignore"`` for :data:`IGNORE_INDEX`. Raises ``ValueError`` for other ids."""
         if class_id == IGNORE_INDEX:
@@ -127,48 +176,34 @@ class LabelSet:
             raise ValueError(f"class id {class_id} is not in label set {self.name!r} (0..{self.num_classes - 1})")
         return self.class_names[class_id]
 
-
-def get_label_set(label_set: str | LabelSet) -> LabelSet:
-    """The :class:`LabelSet` called ``label_set`` (a :class:`LabelSet` is returned unchanged).
-
-    Raises:
-        ValueError: for a name not in :data:`LABEL_SET_NAMES` (the message names it and lists the valid ones).
-    """
-    if isinstance(label_set, LabelSet):
-        return label_set
-    if not isinstance(label_set, str):
-        raise TypeError(f"label set must be a name or a LabelSet, got {type(label_set).__name__}")
-    if label_set not in LABEL_SET_NAMES:
-        raise ValueError(f"unknown label set {label_set!r}; valid label sets: {', '.join(LABEL_SET_NAMES)}")
-    return _build_label_set(label_set)
+    def class_id(self, class_name: str) -> int | None:
+        """Id of the produced class called ``class_name``; ``None`` when the set has no such class."""
+        return self._id_by_name.get(class_name)
 
 
-@lru_cache(maxsize=None)
-def _build_label_set(name: str) -> LabelSet:
-    if name == "replica":
-        names = ("unused", *REPLICA_CLASSES)
-        stuff = {REPLICA_CLASS_IDS[c] for c in ("wall", "floor", "ceiling")}
-        fixed = {REPLICA_CLASS_IDS["wall"]: NYU40_COLORS[NYU40_WALL],
-                 REPLICA_CLASS_IDS["floor"]: NYU40_COLORS[NYU40_FLOOR],
-                 REPLICA_CLASS_IDS["ceiling"]: NYU40_COLORS[NYU40_CEILING]}
-        palette = spread_palette(len(names), fixed, skip=(0,))
-        return LabelSet(name, names, frozenset(stuff), frozenset(range(1, len(names))), palette)
-    if name == "nyu40":
-        names = ("unused", *NYU40_CLASSES)
-        palette = np.array(NYU40_COLORS, dtype=np.uint8)
-        stuff = {NYU40_WALL, NYU40_FLOOR, NYU40_CEILING}
-        return LabelSet(name, names, frozenset(stuff), frozenset(range(1, len(names))), palette)
-    if name == "nyu37":
-        names = NYU40_CLASSES[:NYU37_NUM_CLASSES]
-        palette = np.array(NYU40_COLORS[1 : NYU37_NUM_CLASSES + 1], dtype=np.uint8)
-        stuff = {NYU40_WALL - 1, NYU40_FLOOR - 1, NYU40_CEILING - 1}
-        return LabelSet(name, names, frozenset(stuff), frozenset(range(len(names))), palette)
-    if name == "nyu13":
-        names = ("unused", *NYU13_CLASSES)
-        palette = np.array([NYU40_COLORS[_NYU13_COLOR_FROM_NYU40.get(i, 0)] for i in range(len(names))], np.uint8)
-        stuff = {NYU13_WALL, NYU13_FLOOR, NYU13_CEILING}
-        return LabelSet(name, names, frozenset(stuff), frozenset(range(1, len(names))), palette)
-    raise AssertionError(name)  # unreachable: get_label_set checked the name
+def _table(values: Sequence[int] | np.ndarray, size: int, allowed: set[int] | frozenset[int], what: str) -> np.ndarray:
+    """Checked ``(size,) uint8`` read-only copy of a lookup table whose values must lie in ``allowed``."""
+    raw = np.asarray(values)
+    if raw.shape != (size,) or not np.issubdtype(raw.dtype, np.integer):
+        raise ValueError(f"{what}: expected {size} integer entries, got shape {raw.shape} dtype {raw.dtype}")
+    bad = sorted({int(v) for v in raw.tolist()} - set(allowed))
+    if bad:
+        raise ValueError(f"{what}: values {bad[:5]} are not ids of the target vocabulary")
+    table = raw.astype(np.uint8)  # a copy: the caller's array cannot change ours
+    table.flags.writeable = False
+    return table
+
+
+def _inverse(from_nyu40: np.ndarray, valid: frozenset[int], n: int) -> np.ndarray | None:
+    """``(n,) uint8`` id -> the one NYU-40 id mapping to it, when ``from_nyu40`` is one-to-one onto ``valid``."""
+    to_nyu40 = np.full(n, NYU40_UNLABELED, dtype=np.uint8)  # (n,): unused ids -> unlabeled
+    for i in valid:
+        sources = np.flatnonzero(from_nyu40 == i)  # NYU-40 ids reaching id i
+        if len(sources) != 1:
+            return None
+        to_nyu40[i] = sources[0]
+    to_nyu40.flags.writeable = False
+    return to_nyu40
 
 
 def spread_palette(
@@ -189,21 +224,22 @@ def spread_palette(
         ``(n, 3) uint8`` RGB.
     """
     fixed = dict(fixed or {})
+    palette = np.zeros((n, 3), dtype=np.uint8)
+    for row, color in fixed.items():
+        palette[row] = color
+    free = [row for row in range(n) if row not in fixed and row not in skip]  # rows that get generated colours
+    if not free:
+        return palette
     levels = np.arange(0, 256, 17, dtype=np.float64)  # (16,)
     cand_rgb = np.stack(np.meshgrid(levels, levels, levels, indexing="ij"), -1).reshape(-1, 3)  # (4096, 3)
     cand_lab = _srgb_to_lab(cand_rgb)  # (4096, 3)
     placed = np.array([IGNORE_COLOR, *fixed.values()], dtype=np.float64)  # (1 + len(fixed), 3)
     dist = np.linalg.norm(cand_lab[:, None] - _srgb_to_lab(placed)[None], axis=-1).min(1)  # (4096,)
-    palette = np.zeros((n, 3), dtype=np.uint8)
-    for row in range(n):
-        if row in fixed:
-            palette[row] = fixed[row]
-        elif row not in skip:
-            best = int(np.argmax(dist))
-            palette[row] = cand_rgb[best]
-            dist = np.minimum(dist, np.linalg.norm(cand_lab - cand_lab[best], axis=-1))
+    for row in free:
+        best = int(np.argmax(dist))
+        palette[row] = cand_rgb[best]
+        dist = np.minimum(dist, np.linalg.norm(cand_lab - cand_lab[best], axis=-1))
     return palette
-
 
 def _srgb_to_lab(rgb: np.ndarray) -> np.ndarray:
     """``(N, 3)`` sRGB in 0..255 -> ``(N, 3)`` CIELAB (D65)."""

@@ -4,13 +4,14 @@ World frame everywhere: Replica's own, Z-up (gravity -Z), metres.
 """
 
 from .errors import SceneFormatError
-from .ply import read_ply, write_ply
 from .replica_io import (
     load_replica_scene,
     load_semantic_mesh,
     make_semantic_info,
+    read_ply,
     read_semantic_info,
     replica_classes,
+    write_ply,
     write_replica_scene,
     write_semantic_info,
 )

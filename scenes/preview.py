@@ -16,15 +16,17 @@ Replica classes of :mod:`viewseg.labelmaps` in its palette. World frame: Replica
 
 from __future__ import annotations
 
-import math
 import os
 from pathlib import Path
 
 import numpy as np
-import open3d as o3d
 from PIL import Image, ImageDraw, ImageFont
 
 from viewseg import labelmaps as lm
+from viewseg.core.camera import Intrinsics, look_at_opencv, pixel_rays
+from viewseg.core.io import write_pil_png
+from viewseg.core.raycast import RayHits, RaycastScene, interpolate_barycentric
+from viewseg.core.rotations import quat_to_matrix
 
 from .replica_io import load_replica_scene
 from .types import ReplicaScene
@@ -34,26 +36,16 @@ _TILE = 480
 _VIEW_H = 360
 
 
-def _scene(vertices: np.ndarray, tris: np.ndarray) -> o3d.t.geometry.RaycastingScene:
-    s = o3d.t.geometry.RaycastingScene()
-    s.add_triangles(o3d.core.Tensor(np.ascontiguousarray(vertices, np.float32)),
-                    o3d.core.Tensor(np.ascontiguousarray(tris, np.uint32)))
-    return s
-
-
-def _shade(hits: dict, tris: np.ndarray, colors: np.ndarray, tri_class: np.ndarray, label_set) -> tuple:
-    """(H, W, 3) RGB and (H, W, 3) class colours of a cast, from ``cast_rays`` results over ``tris``."""
-    prim = hits["primitive_ids"].numpy()
-    hit = np.isfinite(hits["t_hit"].numpy())
-    uv = hits["primitive_uvs"].numpy()
-    h, w = prim.shape
+def _shade(hits: RayHits, tris: np.ndarray, colors: np.ndarray, tri_class: np.ndarray, label_set) -> tuple:
+    """(H, W, 3) RGB, (H, W, 3) class colours and (H, W) class ids of a cast over ``tris``."""
+    hit = hits.hit
+    h, w = hit.shape
     rgb = np.empty((h, w, 3), np.uint8)
     rgb[:] = _BACKGROUND
     cls = np.full((h, w), lm.IGNORE_INDEX, np.uint8)
-    p = prim[hit].astype(np.int64)
-    corners = colors[tris[p]].astype(np.float64)  # (M, 3 corners, 3)
-    u, v = uv[hit][:, 0:1], uv[hit][:, 1:2]
-    rgb[hit] = np.clip((1 - u - v) * corners[:, 0] + u * corners[:, 1] + v * corners[:, 2], 0, 255).astype(np.uint8)
+    p = hits.primitive[hit]
+    col = interpolate_barycentric(colors.astype(np.float64), tris, p, hits.uv[hit])  # (M, 3)
+    rgb[hit] = np.clip(col, 0, 255).astype(np.uint8)
     cls[hit] = tri_class[p]
     sem = lm.colorize(cls, label_set)
     sem[~hit] = _BACKGROUND
@@ -69,26 +61,17 @@ def _top_down(scene: ReplicaScene, tris, tri_ids, keep: np.ndarray, tri_class, l
     j, i = np.meshgrid(np.arange(_TILE), np.arange(_TILE))
     x = cx - span / 2 + (j + 0.5) * px
     y = cy + span / 2 - (i + 0.5) * px  # image up = +Y
-    rays = np.zeros((_TILE, _TILE, 6), np.float32)
-    rays[..., 0], rays[..., 1], rays[..., 2] = x, y, hi[2] + 1.0
-    rays[..., 5] = -1.0
+    origins = np.stack([x, y, np.full(x.shape, hi[2] + 1.0)], axis=-1)  # (T, T, 3) above the mesh
     sub = tris[keep]
-    hits = _scene(v, sub).cast_rays(o3d.core.Tensor(rays))
+    hits = RaycastScene(v, sub).cast(origins, np.array([0.0, 0.0, -1.0]))  # straight down
     return _shade(hits, sub, scene.mesh.colors, tri_class[keep], label_set)
-
-
-def _quat_yaw_matrix(q) -> np.ndarray:
-    x, y, z, w = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
 def _inside_objects(scene: ReplicaScene, p: np.ndarray, skip: set[str]) -> bool:
     for o in scene.info.objects:
         if o.class_name in skip:
             continue
-        r = _quat_yaw_matrix(o.rotation)
+        r = quat_to_matrix(o.rotation)
         loc = r.T @ (p - np.asarray(o.center))
         if np.all(np.abs(loc) <= np.asarray(o.sizes) / 2 + 0.2):
             return True
@@ -107,11 +90,9 @@ def _corner_camera(scene: ReplicaScene, rc, floor_z: float, centre: np.ndarray) 
             eye = np.array([lo[0] + fx * (hi[0] - lo[0]), lo[1] + fy * (hi[1] - lo[1]), floor_z + 1.5])
             d = target - eye
             dist = float(np.linalg.norm(d))
-            ray = np.concatenate([eye, d / dist]).astype(np.float32)[None]
-            t = float(rc.cast_rays(o3d.core.Tensor(ray))["t_hit"].numpy()[0])
+            t = float(rc.cast(eye, d / dist).t)
             score = min(t / dist, 1.0) - (0.5 if _inside_objects(scene, eye, shell) else 0.0)
-            down = np.array([*eye, 0, 0, -1], np.float32)[None]  # must stand above the floor, i.e. inside the room
-            t_down = float(rc.cast_rays(o3d.core.Tensor(down))["t_hit"].numpy()[0])
+            t_down = float(rc.cast(eye, np.array([0.0, 0.0, -1.0])).t)  # must stand above the floor, i.e. inside the room
             if not np.isfinite(t_down):
                 score -= 2.0
             if score > best_score:
@@ -122,19 +103,8 @@ def _corner_camera(scene: ReplicaScene, rc, floor_z: float, centre: np.ndarray) 
 def _perspective(scene: ReplicaScene, tris, tri_class, label_set, rc, centre):
     floor_z = float(scene.mesh.vertices[:, 2].min())
     eye, target = _corner_camera(scene, rc, floor_z, centre)
-    f = target - eye
-    f /= np.linalg.norm(f)
-    r = np.cross(f, [0.0, 0.0, 1.0])
-    r /= np.linalg.norm(r)
-    u = np.cross(r, f)
-    w, h = _TILE, _VIEW_H
-    focal = (w / 2) / math.tan(math.radians(30))
-    j, i = np.meshgrid(np.arange(w), np.arange(h))
-    x, y = (j + 0.5 - w / 2) / focal, (i + 0.5 - h / 2) / focal
-    d = f + x[..., None] * r - y[..., None] * u  # (H, W, 3)
-    rays = np.concatenate([np.broadcast_to(eye, d.shape), d], axis=-1).astype(np.float32)
-    hits = rc.cast_rays(o3d.core.Tensor(rays))
-    return _shade(hits, tris, scene.mesh.colors, tri_class, label_set)
+    origin, dirs = pixel_rays(Intrinsics.from_hfov(_TILE, _VIEW_H, 60.0), look_at_opencv(eye, target))  # (H, W, 3)
+    return _shade(rc.cast(origin, dirs), tris, scene.mesh.colors, tri_class, label_set)
 
 
 def _font(size: int):
@@ -157,7 +127,7 @@ def render_preview(scene: ReplicaScene, label_set: str = "replica") -> Image.Ima
             (o.center[2] + o.sizes[2] / 2 >= height - 0.01 and o.center[2] - o.sizes[2] / 2 > 1.2)}
     keep = ~np.isin(tri_ids, list(drop))
     top_rgb, top_sem, top_cls = _top_down(scene, tris, tri_ids, keep, tri_class, ls)
-    rc = _scene(mesh.vertices, tris)
+    rc = RaycastScene(mesh.vertices, tris)
     floor_ids = [o.id for o in scene.info.objects if o.class_name == "floor"]
     fv = mesh.vertices[np.unique(mesh.faces[np.isin(mesh.object_ids, floor_ids)])] if floor_ids else mesh.vertices
     centre = fv[:, :2].mean(axis=0)
@@ -198,8 +168,5 @@ def write_preview(scene_or_dir: ReplicaScene | str | os.PathLike, png_path: str 
     scene = scene_or_dir if isinstance(scene_or_dir, ReplicaScene) else load_replica_scene(scene_or_dir)
     png_path = Path(png_path)
     png_path.parent.mkdir(parents=True, exist_ok=True)
-    img = render_preview(scene, label_set)
-    tmp = png_path.with_name(png_path.name + ".tmp")
-    img.save(tmp, format="PNG")
-    os.replace(tmp, png_path)
+    write_pil_png(png_path, render_preview(scene, label_set))
     return png_path

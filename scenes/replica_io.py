@@ -33,10 +33,12 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from viewseg.core.io import FileFormatError, write_text
+from viewseg.core.rotations import quat_to_matrix
+from viewseg.core.ply import read_mesh, write_mesh
 from viewseg.labelmaps.replica import REPLICA_CLASS_IDS, REPLICA_CLASSES, REPLICA_PSEUDO_CLASSES
 
 from .errors import SceneFormatError
-from .ply import _write_block, atomic_write, read_ply, write_ply
 from .types import Mesh, ReplicaScene, SemanticInfo, SemanticObject
 
 #: Paths inside a scene folder.
@@ -48,6 +50,35 @@ SEMANTIC_INFO_JSON = Path("habitat") / "info_semantic.json"
 MAX_OBJECT_ID = 65535
 
 _TOP_KEYS = ("classes", "objects", "id_to_label", "gravity_dir")
+
+
+# ------------------------------------------------------------------------------------- PLY meshes
+
+
+def read_ply(path: str | os.PathLike) -> Mesh:
+    """Read a Replica PLY mesh (``mesh.ply``, ``habitat/mesh_semantic.ply``; what is accepted:
+    :mod:`viewseg.core.ply`).
+
+    Raises:
+        SceneFormatError: the file is missing, not a PLY, malformed, truncated or inconsistent.
+    """
+    try:
+        m = read_mesh(path)
+    except FileFormatError as e:
+        raise SceneFormatError(e.path, e.problem) from None
+    return Mesh(vertices=m.vertices, colors=m.colors, faces=m.faces, normals=m.normals, alpha=m.alpha,
+                object_ids=m.object_ids)
+
+
+def write_ply(path: str | os.PathLike, mesh: Mesh) -> None:
+    """Write ``mesh`` the way Replica's files look, atomically (layout: :func:`viewseg.core.ply.write_mesh`;
+    ``object_id`` only when ``mesh.object_ids`` is set, normals computed when ``mesh.normals`` is None).
+
+    Raises:
+        ValueError: the mesh is malformed (shapes, dtypes, indices out of range, non-finite vertices).
+    """
+    write_mesh(path, mesh.vertices, mesh.colors, mesh.faces, normals=mesh.normals, alpha=mesh.alpha,
+               object_ids=mesh.object_ids)
 
 
 # ------------------------------------------------------------------------------------- building info
@@ -76,16 +107,6 @@ def make_semantic_info(
 
 
 # ------------------------------------------------------------------------------------- info_semantic.json
-
-
-def _quat_matrix(q: tuple[float, float, float, float]) -> np.ndarray:
-    """Rotation matrix (3, 3) of a unit quaternion ``[x, y, z, w]`` (normalised here)."""
-    x, y, z, w = np.asarray(q, np.float64) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 class _Reader:
@@ -142,7 +163,7 @@ def _parse_object(r: _Reader, obj: Any, where: str) -> SemanticObject:
     if "translation" in orientation:
         translation = r.vec(orientation["translation"], 3, f"{where}.oriented_bbox.orientation.translation")
     if any(translation):  # habitat-sim: world point = R p + t; keep the box there with t = 0
-        center = tuple(float(c) for c in np.asarray(center) + _quat_matrix(rotation).T @ np.asarray(translation))
+        center = tuple(float(c) for c in np.asarray(center) + quat_to_matrix(rotation).T @ np.asarray(translation))
     node_id = r.int(obj["node_id"], f"{where}.node_id") if isinstance(obj, dict) and "node_id" in obj else 0
     return SemanticObject(
         id=r.int(r.get(obj, "id", where), f"{where}.id"),
@@ -249,9 +270,7 @@ def write_semantic_info(path: str | os.PathLike, info: SemanticInfo) -> None:
             ``id_to_label[id] != class_id``, or ``id_to_label[0] != -2``.
     """
     _check_info_for_writing(info)
-    text = json.dumps(_info_to_json(info), indent=2) + "\n"
-    with atomic_write(path) as f:
-        _write_block(f, text.encode("utf-8"))
+    write_text(path, json.dumps(_info_to_json(info), indent=2) + "\n")
 
 
 # ------------------------------------------------------------------------------------- scene folder

@@ -1,20 +1,7 @@
-"""Cameras and trajectories: intrinsics, pose conventions (see :mod:`viewseg.trajectories.camera`),
-circling-agent trajectories, source-target pair selection and noisy source cameras
-(:mod:`viewseg.trajectories.noise`, used by training and evaluation)."""
+"""Trajectories: circling-agent trajectories, source-target pair selection and noisy source cameras
+(:mod:`viewseg.trajectories.noise`, used by training and evaluation). Cameras and their conventions are
+:mod:`viewseg.core.camera`."""
 
-from viewseg.trajectories.camera import (
-    DEFAULT_INTRINSICS,
-    Intrinsics,
-    c2w_gl_to_opencv,
-    c2w_habitat_to_opencv,
-    c2w_opencv_to_gl,
-    c2w_opencv_to_habitat,
-    invert_rigid,
-    look_at_opencv,
-    pixel_rays,
-    project_points,
-    rotation_angle_deg,
-)
 from viewseg.trajectories.circle import (
     LOOK_MODES,
     PROBE_DIRECTIONS,
@@ -35,23 +22,10 @@ from viewseg.trajectories.pairs import (
     PairConfig,
     frustum_overlap,
     pair_qualifies,
-    pairs_from_json,
-    pairs_to_json,
     select_pairs,
 )
 
 __all__ = [
-    "DEFAULT_INTRINSICS",
-    "Intrinsics",
-    "c2w_gl_to_opencv",
-    "c2w_habitat_to_opencv",
-    "c2w_opencv_to_gl",
-    "c2w_opencv_to_habitat",
-    "invert_rigid",
-    "look_at_opencv",
-    "pixel_rays",
-    "project_points",
-    "rotation_angle_deg",
     # circling trajectories
     "LOOK_MODES",
     "PROBE_DIRECTIONS",
@@ -66,8 +40,6 @@ __all__ = [
     "PairConfig",
     "frustum_overlap",
     "pair_qualifies",
-    "pairs_from_json",
-    "pairs_to_json",
     "select_pairs",
     # noisy source cameras
     "CameraNoise",

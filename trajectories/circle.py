@@ -1,6 +1,6 @@
 """Habitat-style circling-agent trajectories with free-space checks.
 
-World: Replica's, Z-up, metres. Poses are ``c2w_opencv`` (see :mod:`viewseg.trajectories.camera`); depth is
+World: Replica's, Z-up, metres. Poses are ``c2w_opencv`` (see :mod:`viewseg.core.camera`); depth is
 planar z-depth.
 
 Free space (:class:`FreeSpace`)
@@ -48,7 +48,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from viewseg.trajectories.camera import DEFAULT_INTRINSICS, Intrinsics
+from viewseg.core.camera import DEFAULT_INTRINSICS, Intrinsics
+from viewseg.core.raycast import RaycastScene
 
 #: Look modes of :class:`CircleConfig`.
 LOOK_MODES = ("center", "outward", "along")
@@ -88,22 +89,12 @@ class FreeSpace:
     """
 
     def __init__(self, vertices: np.ndarray, triangles: np.ndarray, max_bad_rays: int = 0):
-        import open3d as o3d
-
-        V = np.ascontiguousarray(vertices, dtype=np.float32)
-        T = np.ascontiguousarray(triangles, dtype=np.uint32)
-        if V.ndim != 2 or V.shape[1] != 3 or T.ndim != 2 or T.shape[1] != 3:
-            raise ValueError(f"FreeSpace needs (N, 3) vertices and (T, 3) triangles, got {V.shape} and {T.shape}")
-        if len(T) == 0:
-            raise ValueError("FreeSpace: the mesh has no triangles")
-        if int(T.max()) >= len(V):
-            raise ValueError(f"FreeSpace: triangle index {int(T.max())} but only {len(V)} vertices")
+        self.scene = RaycastScene(vertices, triangles)  # validates the mesh
+        V, T = self.scene.vertices, self.scene.triangles  # (N, 3) float32, (T, 3) uint32
         self.vertices, self.triangles, self.max_bad_rays = V, T, int(max_bad_rays)
         v = V.astype(np.float64)
         v0, v1, v2 = v[T[:, 0]], v[T[:, 1]], v[T[:, 2]]
         self._normals = np.cross(v1 - v0, v2 - v0).astype(np.float32)  # (T, 3) winding normals, unnormalised (signs used)
-        self._scene = o3d.t.geometry.RaycastingScene()
-        self._scene.add_triangles(o3d.core.Tensor(V), o3d.core.Tensor(T))
         self.bounds_min = V.min(axis=0).astype(np.float64)  # (3,)
         self.bounds_max = V.max(axis=0).astype(np.float64)  # (3,)
 
@@ -123,42 +114,19 @@ class FreeSpace:
 
     # ------------------------------------------------------------------------------------------ queries
 
-    def cast(self, origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Cast rays ``origin + t * dir`` (t in units of ``|dir|``).
-
-        Args:
-            origins, dirs: (..., 3), broadcast against each other.
-        Returns:
-            t: (...,) float64 hit parameter, ``inf`` where nothing is hit.
-            prim: (...,) int64 triangle index, -1 where nothing is hit.
-        """
-        import open3d as o3d
-
-        o, d = np.broadcast_arrays(np.asarray(origins, np.float64), np.asarray(dirs, np.float64))
-        shape = o.shape[:-1]
-        rays = np.concatenate([o.reshape(-1, 3), d.reshape(-1, 3)], axis=1).astype(np.float32)  # (R, 6)
-        out = self._scene.cast_rays(o3d.core.Tensor(rays))
-        t = out["t_hit"].numpy().astype(np.float64)
-        hit = np.isfinite(t)
-        prim = np.where(hit, out["primitive_ids"].numpy().astype(np.int64), -1)
-        return t.reshape(shape), prim.reshape(shape)
-
     def clearance(self, points: np.ndarray) -> np.ndarray:
         """(M,) float64 distance (metres) from each of the (M, 3) points to the nearest triangle."""
-        import open3d as o3d
-
-        p = np.ascontiguousarray(np.asarray(points, np.float64).reshape(-1, 3), dtype=np.float32)
-        return self._scene.compute_distance(o3d.core.Tensor(p)).numpy().astype(np.float64)
+        return self.scene.distance(np.asarray(points, np.float64).reshape(-1, 3))
 
     def inside(self, points: np.ndarray) -> np.ndarray:
         """(M,) bool: the probe-ray rule of the module docstring (inside the room, outside every closed object)."""
         p = np.asarray(points, np.float64).reshape(-1, 3)
         D = PROBE_DIRECTIONS
-        t, prim = self.cast(p[:, None, :], D[None, :, :])  # (M, K)
-        front = np.zeros(t.shape, dtype=bool)
+        prim = self.scene.cast(p[:, None, :], D[None, :, :]).primitive  # (M, K), -1 where missed
+        front = np.zeros(prim.shape, dtype=bool)
         hit = prim >= 0
         n = self._normals[prim[hit]]  # (H, 3)
-        front[hit] = np.einsum("hk,hk->h", n, np.broadcast_to(D, t.shape + (3,))[hit]) < 0.0
+        front[hit] = np.einsum("hk,hk->h", n, np.broadcast_to(D, prim.shape + (3,))[hit]) < 0.0
         return (~front).sum(axis=1) <= self.max_bad_rays
 
     def is_free(self, points: np.ndarray, min_clearance: float = 0.2) -> np.ndarray:
@@ -172,32 +140,24 @@ class FreeSpace:
     def planar_depth(self, intr: Intrinsics, c2w_opencv: np.ndarray) -> np.ndarray:
         """(P, H, W) float64 planar depth of P cameras ((P, 4, 4) or (4, 4) -> P = 1) at ``intr``'s size; 0 = no hit."""
         c2w = np.asarray(c2w_opencv, np.float64).reshape(-1, 4, 4)
-        u = np.arange(intr.width) + 0.5
-        v = np.arange(intr.height) + 0.5
-        uu, vv = np.meshgrid(u, v)  # (H, W)
-        d_cam = np.stack([(uu - intr.cx) / intr.fx, (vv - intr.cy) / intr.fy, np.ones_like(uu)], -1)  # (H, W, 3)
-        dirs = np.einsum("pij,hwj->phwi", c2w[:, :3, :3], d_cam)  # (P, H, W, 3), camera-z component 1
-        t, _ = self.cast(c2w[:, None, None, :3, 3], dirs)  # (P, H, W), planar depth because of the unit z
-        return np.where(np.isfinite(t), t, 0.0)
+        return self.scene.planar_depth(intr, c2w).astype(np.float64)  # (P, H, W)
 
     def floor_height(self) -> float:
         """z of the floor: over a 9x9 grid of columns across the bounding box, the lowest surface crossed by a ray
         cast straight up from below the mesh *whose winding normal faces up* (a floor, or a slab's top; not a
         slab's underside, nor the ceiling of a column without floor); the median over the columns that have one.
         With none anywhere, the lowest vertex z."""
-        import open3d as o3d
-
         lo, hi = self.bounds_min, self.bounds_max
         gx = np.linspace(lo[0], hi[0], 11)[1:-1]
         gy = np.linspace(lo[1], hi[1], 11)[1:-1]
         xx, yy = np.meshgrid(gx, gy)
         z0 = lo[2] - 1.0
-        rays = np.stack([xx.ravel(), yy.ravel(), np.full(xx.size, z0), 0 * xx.ravel(), 0 * xx.ravel(), 1 + 0 * xx.ravel()], -1)
-        out = self._scene.list_intersections(o3d.core.Tensor(rays.astype(np.float32)))  # every hit of every ray
-        t = out["t_hit"].numpy().astype(np.float64)  # (I,)
-        ray = out["ray_ids"].numpy().astype(np.int64)  # (I,)
-        up = self._normals[out["primitive_ids"].numpy().astype(np.int64), 2] > 0.0  # (I,)
-        lowest = np.full(len(rays), np.inf)
+        origins = np.stack([xx.ravel(), yy.ravel(), np.full(xx.size, z0)], -1)  # (81, 3) below the mesh
+        hits = self.scene.all_hits(origins, np.array([0.0, 0.0, 1.0]))  # every hit of every upward ray
+        t = hits.t.astype(np.float64)  # (I,)
+        ray = hits.ray  # (I,)
+        up = self._normals[hits.primitive, 2] > 0.0  # (I,)
+        lowest = np.full(len(origins), np.inf)
         np.minimum.at(lowest, ray[up], t[up])  # (81,) lowest up-facing hit per column
         lowest = lowest[np.isfinite(lowest)]
         if lowest.size == 0:
@@ -231,7 +191,7 @@ class CircleConfig:
     """Camera height above the floor, metres."""
     radius: float | None = None
     """Circle radius in metres; None searches the largest mostly-free radius."""
-    look: str = "center"
+    look: str = field(default="center", metadata={"choices": LOOK_MODES})
     """Viewing direction in xy: 'center' (towards the circle's centre), 'outward' (away from it) or 'along'
     (tangent to the path, direction of travel = counter-clockwise)."""
     pitch_deg: float = -10.0

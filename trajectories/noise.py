@@ -1,13 +1,13 @@
 """Noisy source cameras, as in the paper's noisy-camera experiment (supplementary, "Noisy Camera Experiment").
 
 Each *source* camera's rotation is perturbed by angles drawn uniformly from [-a, a] degrees about its own X, Y
-and Z axes (OpenCV camera axes: x right, y down, z forward; see :mod:`viewseg.trajectories.camera`)::
+and Z axes (OpenCV camera axes: x right, y down, z forward; see :mod:`viewseg.core.camera`)::
 
     R' = R @ Rx(ax) @ Ry(ay) @ Rz(az)        (R = c2w_opencv[:3, :3]; right-multiplying = camera axes)
     C' = C + R @ (tx, ty, tz)                (optional translation noise, uniform in [-t, t] m per camera axis)
 
-i.e. ``c2w' = c2w @ T`` with ``T = [[Rx Ry Rz, (tx, ty, tz)], [0, 1]]``. With t = 0 (the default, as the paper)
-the camera centre is unchanged bitwise. The target camera is never an argument: it stays exact, because the
+i.e. ``c2w' = c2w @ T`` with ``T = [[Rx Ry Rz, (tx, ty, tz)], [0, 1]]`` (:func:`viewseg.core.rotations.xyz_rotation`).
+With t = 0 (the default, as the paper) the camera centre is unchanged bitwise. The target camera is never an argument: it stays exact, because the
 predictions are compared with the target view's ground truth.
 
 Randomness is deterministic per ``(noise.seed, key)``: a key (an int, a str such as ``"scene:target"``, or a
@@ -30,6 +30,8 @@ from dataclasses import dataclass
 from typing import Union
 
 import numpy as np
+
+from viewseg.core.rotations import xyz_rotation
 
 #: A noise key: an int >= 0, a str, or a tuple of those (e.g. the pair index, or ``("room_0", 12)``).
 Key = Union[int, str, tuple]
@@ -71,33 +73,6 @@ class CameraPerturbation:
         T[..., :3, 3] = self.translation_m
         T[..., 3, 3] = 1.0
         return T
-
-
-def xyz_rotation(angles_deg) -> np.ndarray:
-    """(..., 3) angles in degrees -> (..., 3, 3) float64 ``Rx(ax) @ Ry(ay) @ Rz(az)`` (right-handed)."""
-    a = np.radians(np.asarray(angles_deg, dtype=np.float64))
-    c, s = np.cos(a), np.sin(a)
-    one, zero = np.ones_like(a[..., 0]), np.zeros_like(a[..., 0])
-
-    def mat(rows):
-        return np.stack([np.stack(r, -1) for r in rows], -2)
-
-    rx = mat([[one, zero, zero], [zero, c[..., 0], -s[..., 0]], [zero, s[..., 0], c[..., 0]]])
-    ry = mat([[c[..., 1], zero, s[..., 1]], [zero, one, zero], [-s[..., 1], zero, c[..., 1]]])
-    rz = mat([[c[..., 2], -s[..., 2], zero], [s[..., 2], c[..., 2], zero], [zero, zero, one]])
-    return rx @ ry @ rz
-
-
-def xyz_angles(R) -> np.ndarray:
-    """Inverse of :func:`xyz_rotation`: (..., 3, 3) rotation -> (..., 3) degrees, exact for |ay| < 90.
-
-    From ``Rx Ry Rz = [[cy cz, -cy sz, sy], [.., .., -sx cy], [.., .., cx cy]]``.
-    """
-    R = np.asarray(R, dtype=np.float64)
-    ay = np.arcsin(np.clip(R[..., 0, 2], -1.0, 1.0))
-    ax = np.arctan2(-R[..., 1, 2], R[..., 2, 2])
-    az = np.arctan2(-R[..., 0, 1], R[..., 0, 0])
-    return np.degrees(np.stack([ax, ay, az], -1))
 
 
 def _key_entropy(key: Key) -> list[int]:
@@ -193,7 +168,7 @@ def max_rotation_deg(rotation_deg: float) -> float:
     """The largest total rotation ``Rx(ax) Ry(ay) Rz(az)`` reaches for |angles| <= a: ``2 acos(c^3 - s^3)``,
     c = cos(a/2), s = sin(a/2) (at a corner such as (-a, -a, a)). For a = 10 deg: 17.80 deg, slightly above
     ``sqrt(3) a`` = 17.32 deg (the rotation vector is not just the three angles), and below ``3 a``.
-    Measure a perturbation with :func:`viewseg.trajectories.camera.rotation_angle_deg`.
+    Measure a perturbation with :func:`viewseg.core.rotations.rotation_angle_deg`.
     """
     h = math.radians(rotation_deg) / 2.0
     return math.degrees(2.0 * math.acos(max(-1.0, math.cos(h) ** 3 - math.sin(h) ** 3)))

@@ -12,21 +12,17 @@ A source view ``s`` qualifies for a target view ``t`` when all three rules hold 
 
 Each selected target gets ``num_sources`` (4) sources drawn at random (seeded) among those that qualify; targets
 with fewer qualifying sources are skipped. Poses are ``c2w_opencv``, depth is planar z-depth in metres (0 = no
-hit), as everywhere in viewseg (:mod:`viewseg.trajectories.camera`).
+hit), as everywhere in viewseg (:mod:`viewseg.core.camera`).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import json
 from dataclasses import dataclass
 
 import numpy as np
 
-from viewseg.trajectories.camera import Intrinsics, invert_rigid
-
-PAIRS_FORMAT = "viewseg-pairs"
-PAIRS_VERSION = 1
+from viewseg.core.camera import Intrinsics, project_points, unproject_depth
+from viewseg.core.rotations import rotation_angle_deg
 
 
 @dataclass(frozen=True)
@@ -93,34 +89,14 @@ class Pair:
     rotations_deg: tuple[float, ...]
 
 
-def _sample_target(depth_t: np.ndarray, intr: Intrinsics, c2w_t: np.ndarray, stride: int) -> np.ndarray:
-    """(P, 3) world points of the valid-depth pixels on a ``stride`` lattice (pixel centres, offset stride // 2)."""
-    depth_t = np.asarray(depth_t, np.float64)
-    if depth_t.shape != (intr.height, intr.width):
-        raise ValueError(f"depth is {depth_t.shape}, intrinsics say {(intr.height, intr.width)}")
-    rows = np.arange(stride // 2, intr.height, stride)
-    cols = np.arange(stride // 2, intr.width, stride)
-    z = depth_t[np.ix_(rows, cols)]  # (h, w)
-    vv, uu = np.meshgrid(rows + 0.5, cols + 0.5, indexing="ij")  # (h, w) pixel centres
-    valid = np.isfinite(z) & (z > 0)
-    z, u, v = z[valid], uu[valid], vv[valid]  # (P,)
-    p_cam = np.stack([(u - intr.cx) / intr.fx * z, (v - intr.cy) / intr.fy * z, z], -1)  # (P, 3)
-    c2w_t = np.asarray(c2w_t, np.float64)
-    return p_cam @ c2w_t[:3, :3].T + c2w_t[:3, 3]
-
-
 def _overlaps(points: np.ndarray, intr: Intrinsics, c2w_s: np.ndarray, depths_s, rel: float, abs_: float) -> np.ndarray:
     """(S,) fraction of the (P, 3) world points seen by each of the (S, 4, 4) sources (module docstring rule)."""
     S = c2w_s.shape[0]
     if points.shape[0] == 0:
         return np.zeros(S)
-    w2c = invert_rigid(c2w_s)  # (S, 4, 4)
-    p = w2c[:, :3, :3] @ points.T + w2c[:, :3, 3:]  # (S, 3, P) source camera frame
-    z = p[:, 2]  # (S, P)
+    uv, z = project_points(points, intr, c2w_s)  # (S, P, 2), (S, P) in each source camera
+    u, v = uv[..., 0], uv[..., 1]  # (S, P)
     front = z > 1e-6
-    zs = np.where(front, z, 1.0)
-    u = intr.fx * p[:, 0] / zs + intr.cx  # (S, P)
-    v = intr.fy * p[:, 1] / zs + intr.cy
     seen = front & (u >= 0) & (u < intr.width) & (v >= 0) & (v < intr.height)
     if depths_s is not None:
         j = np.clip(np.floor(u), 0, intr.width - 1).astype(np.int64)
@@ -149,7 +125,7 @@ def frustum_overlap(
         stride: use every ``stride``-th target pixel in each direction.
     Returns 0 when the target has no valid pixel.
     """
-    pts = _sample_target(depth_t, intr, c2w_t, stride)
+    pts, _ = unproject_depth(depth_t, intr, c2w_t, stride)  # (P, 3) valid target pixels on the lattice
     ds = None if depth_s is None else np.asarray(depth_s, np.float64)[None]
     return float(_overlaps(pts, intr, np.asarray(c2w_s, np.float64)[None], ds, depth_rel_tol, depth_abs_tol)[0])
 
@@ -157,8 +133,7 @@ def frustum_overlap(
 def _translation_rotation(c2w_t: np.ndarray, c2w_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Distances (metres) and relative rotation angles (degrees) between (4, 4) c2w_t and (S, 4, 4) c2w_s."""
     tr = np.linalg.norm(c2w_s[:, :3, 3] - c2w_t[:3, 3], axis=-1)  # (S,)
-    cos = (np.einsum("ij,sij->s", c2w_t[:3, :3], c2w_s[:, :3, :3]) - 1.0) / 2.0  # (trace(R_t^T R_s) - 1) / 2
-    return tr, np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    return tr, rotation_angle_deg(c2w_t, c2w_s)  # (S,)
 
 
 def pair_qualifies(
@@ -204,7 +179,7 @@ def select_pairs(depths: np.ndarray, intr: Intrinsics, c2w: np.ndarray, cfg: Pai
     rot = np.zeros((N, N))
     ds_all = depths if cfg.use_source_depth else None
     for t in range(N):  # each target against all sources at once
-        pts = _sample_target(depths[t], intr, c2w[t], cfg.stride)
+        pts, _ = unproject_depth(depths[t], intr, c2w[t], cfg.stride)  # (P, 3)
         overlap[t] = _overlaps(pts, intr, c2w, ds_all, cfg.depth_rel_tol, cfg.depth_abs_tol)
         trans[t], rot[t] = _translation_rotation(c2w[t], c2w)
     off = ~np.eye(N, dtype=bool)
@@ -244,37 +219,3 @@ def select_pairs(depths: np.ndarray, intr: Intrinsics, c2w: np.ndarray, cfg: Pai
             )
         )
     return pairs
-
-
-def pairs_to_json(pairs: list[Pair], cfg: PairConfig | None = None) -> str:
-    """The text of ``pairs.json``: ``{"format", "version", "config" (the rules used, or null), "pairs": [...]}``,
-    each pair ``{"target", "sources", "overlaps", "translations", "rotations_deg"}``."""
-    doc = {
-        "format": PAIRS_FORMAT,
-        "version": PAIRS_VERSION,
-        "config": None if cfg is None else dataclasses.asdict(cfg),
-        "pairs": [dataclasses.asdict(p) for p in pairs],
-    }
-    return json.dumps(doc, indent=1)
-
-
-def pairs_from_json(text: str) -> list[Pair]:
-    """Inverse of :func:`pairs_to_json`; ``ValueError`` for anything else."""
-    doc = json.loads(text)
-    if not isinstance(doc, dict) or doc.get("format") != PAIRS_FORMAT or doc.get("version") != PAIRS_VERSION:
-        raise ValueError(f"not a {PAIRS_FORMAT} version {PAIRS_VERSION} document")
-    out = []
-    for i, p in enumerate(doc["pairs"]):
-        n = len(p["sources"])
-        if any(len(p[key]) != n for key in ("overlaps", "translations", "rotations_deg")):
-            raise ValueError(f"pairs[{i}]: sources, overlaps, translations and rotations_deg differ in length")
-        out.append(
-            Pair(
-                target=int(p["target"]),
-                sources=tuple(int(s) for s in p["sources"]),
-                overlaps=tuple(float(x) for x in p["overlaps"]),
-                translations=tuple(float(x) for x in p["translations"]),
-                rotations_deg=tuple(float(x) for x in p["rotations_deg"]),
-            )
-        )
-    return out

@@ -12,7 +12,6 @@ dict order of inputs or hashing, so the same ``(seed, index)`` gives byte-identi
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import time
@@ -22,6 +21,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from viewseg.core.io import write_json
 from viewseg.labelmaps.replica import REPLICA_CLASS_IDS
 from viewseg.scenes.preview import write_preview
 from viewseg.scenes.replica_io import make_semantic_info, write_replica_scene
@@ -311,7 +311,5 @@ def generate_dataset(out: str | os.PathLike, num_scenes: int, seed: int = 0, fac
         records.append(rec)
     index_doc = {"generator": "viewseg.scenes.synth", "version": GENERATOR_VERSION, "seed": int(seed),
                  "faces_target": faces_target, "scenes": [r.to_json() for r in records]}
-    tmp = out / "scenes.json.tmp"
-    tmp.write_text(json.dumps(index_doc, indent=2) + "\n")
-    os.replace(tmp, out / "scenes.json")
+    write_json(out / "scenes.json", index_doc, indent=2)
     return records

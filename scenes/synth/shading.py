@@ -15,12 +15,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import open3d as o3d
+
+from viewseg.core.raycast import CHUNK_RAYS, RaycastScene
 
 from .texture import _hash
-
-#: Rays per Open3D call (bounds memory at about 150 MB).
-_CHUNK = 2_000_000
 
 
 @dataclass(frozen=True)
@@ -38,32 +36,6 @@ class Light:
     radius: float = 0.15
 
 
-def raycasting_scene(vertices: np.ndarray, triangles: np.ndarray) -> o3d.t.geometry.RaycastingScene:
-    """Open3D ray-casting scene of a triangle mesh ((N, 3) float positions, (T, 3) int indices)."""
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(np.ascontiguousarray(vertices, np.float32)),
-                        o3d.core.Tensor(np.ascontiguousarray(triangles, np.uint32)))
-    return scene
-
-
-def _cast(scene, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
-    """t_hit (in units of |dir|) for rays (M, 3) + (M, 3); inf where nothing is hit."""
-    out = np.empty(len(origins), np.float32)
-    for s in range(0, len(origins), _CHUNK):
-        rays = np.concatenate([origins[s : s + _CHUNK], dirs[s : s + _CHUNK]], axis=1).astype(np.float32)
-        out[s : s + _CHUNK] = scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy()
-    return out
-
-
-def _occluded(scene, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
-    """Whether anything lies on the segments ``origin .. origin + dir`` (M,) bool."""
-    out = np.empty(len(origins), bool)
-    for s in range(0, len(origins), _CHUNK):
-        rays = np.concatenate([origins[s : s + _CHUNK], dirs[s : s + _CHUNK]], axis=1).astype(np.float32)
-        out[s : s + _CHUNK] = scene.test_occlusions(o3d.core.Tensor(rays), tnear=0.0, tfar=1.0).numpy()
-    return out
-
-
 def _tangents(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     a = np.where((np.abs(n[:, 0]) < 0.9)[:, None], np.array([1.0, 0, 0]), np.array([0, 1.0, 0]))
     t1 = np.cross(a, n)
@@ -71,14 +43,14 @@ def _tangents(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return t1, np.cross(n, t1)
 
 
-def ambient_occlusion(scene, vertices: np.ndarray, normals: np.ndarray, rays: int = 12,
+def ambient_occlusion(scene: RaycastScene, vertices: np.ndarray, normals: np.ndarray, rays: int = 12,
                       radius: float = 0.5) -> np.ndarray:
     """(N,) openness in [0, 1] (1 = nothing nearby) of each vertex, from ``rays`` hemisphere rays."""
     k = np.arange(rays)
     r = np.sqrt((k + 0.5) / rays)
     phi = k * 2.399963229728653  # golden angle
     out = np.empty(len(vertices))
-    step = max(1, _CHUNK // rays)
+    step = max(1, CHUNK_RAYS // rays)
     for s in range(0, len(vertices), step):  # a vertex chunk at a time bounds memory
         v, nrm = vertices[s : s + step], normals[s : s + step]
         ids = np.arange(s, s + len(v))
@@ -88,12 +60,12 @@ def ambient_occlusion(scene, vertices: np.ndarray, normals: np.ndarray, rays: in
         d = (r * np.cos(ang))[..., None] * t1[:, None] + (r * np.sin(ang))[..., None] * t2[:, None] \
             + np.sqrt(1 - r**2)[None, :, None] * nrm[:, None]  # (n, K, 3)
         origins = np.repeat(v + nrm * 2e-3, rays, axis=0)
-        t = _cast(scene, origins, (d * radius).reshape(-1, 3)).reshape(len(v), rays)  # in units of radius
+        t = scene.cast(origins, (d * radius).reshape(-1, 3)).t.reshape(len(v), rays)  # in units of radius
         out[s : s + step] = 1.0 - np.clip(1.0 - t, 0.0, 1.0).mean(axis=1)
     return out
 
 
-def direct_light(scene, vertices: np.ndarray, normals: np.ndarray, light: Light, index: int,
+def direct_light(scene: RaycastScene, vertices: np.ndarray, normals: np.ndarray, light: Light, index: int,
                  samples: int = 3) -> np.ndarray:
     """(N,) irradiance from one light; soft shadow from ``samples`` points hashed over the light's disc."""
     n = len(vertices)
@@ -117,7 +89,7 @@ def direct_light(scene, vertices: np.ndarray, normals: np.ndarray, light: Light,
         to = target - o
         d = np.linalg.norm(to, axis=1)
         seg = to * (1.0 - 0.05 / np.maximum(d, 0.06))[:, None]
-        vis += ~_occluded(scene, o, seg)
+        vis += ~scene.occluded(o, seg)
     out[lit] = light.power * ndl[lit] * (vis / samples) / (1 + (dist[lit] / 3.0) ** 2)
     return out
 
@@ -148,7 +120,7 @@ def bake_lighting(vertices: np.ndarray, normals: np.ndarray, albedo: np.ndarray,
     Returns:
         (N, 3) uint8 sRGB.
     """
-    scene = raycasting_scene(vertices, triangles)
+    scene = RaycastScene(vertices, triangles)
     e = ambient * (0.2 + 0.8 * ambient_occlusion(scene, vertices, normals, ao_rays, ao_radius))
     for i, light in enumerate(lights):
         e = e + direct_light(scene, vertices, normals, light, i)
