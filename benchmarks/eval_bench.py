@@ -3,10 +3,11 @@
 - ViewSeg: ``render_image`` of the cpu-small model (ResNet-34, 32 + 32 samples, random weights) for one target
   from 4 source views at 128x96, median of ``--repeats``, with glibc's default allocator settings and again after
   :func:`viewseg.model.tune_cpu_allocator` (process-wide, so that column is measured second, in the same run).
-- CloudSeg: :func:`viewseg.eval.cloudseg.splat` (vectorised) vs :func:`splat_reference` (a Python loop) for the
-  points of 4 source views lifted into one target, radius 1; the two outputs are checked equal.
+- CloudSeg: :func:`viewseg.model.cloudseg.splat` (vectorised) vs ``splat_reference`` (a Python loop, in
+  ``tests/reference/cloudseg.py``) for the points of 4 source views lifted into one target, radius 1; the two outputs
+  are checked equal.
 
-    python benchmarks/eval_bench.py [--sizes 32x24 64x48 128x96] [--repeats 2]
+    python benchmarks/eval_bench.py [--sizes 32x24 64x48 128x96] [--repeats 2]     (from the repository root)
 """
 
 from __future__ import annotations
@@ -16,21 +17,26 @@ import datetime
 import os
 import platform
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
 
+#: The repository root, for ``tests.reference`` (the slow references live beside the tests).
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
 
 def _cameras(V: int = 4):
-    from viewseg.trajectories.camera import look_at_opencv
+    from viewseg.core.camera import look_at_opencv
 
     return np.stack([look_at_opencv([2 * (v % 2) - 1, 2 * (v // 2) - 1, 1.5], [0, 0, 1.2]) for v in range(V)])
 
 
 def time_render(model, sizes, repeats: int) -> dict:
     from viewseg.model import render_image
-    from viewseg.trajectories.camera import Intrinsics, look_at_opencv
+    from viewseg.core.camera import Intrinsics, look_at_opencv
 
     g = torch.Generator().manual_seed(0)
     src = torch.rand(4, 3, 96, 128, generator=g)
@@ -50,8 +56,9 @@ def time_render(model, sizes, repeats: int) -> dict:
 
 
 def time_splat(size=(64, 48), radius: int = 1) -> tuple[int, float, float]:
-    from viewseg.eval.cloudseg import lift_points, splat, splat_reference
-    from viewseg.trajectories.camera import Intrinsics, look_at_opencv
+    from tests.reference.cloudseg import splat_reference
+    from viewseg.model.cloudseg import lift_points, splat
+    from viewseg.core.camera import Intrinsics, look_at_opencv
 
     W, H = size
     rng = np.random.default_rng(0)
@@ -75,6 +82,8 @@ def main() -> None:
     p.add_argument("--sizes", nargs="+", default=["32x24", "64x48", "128x96"], help="target sizes WxH")
     p.add_argument("--repeats", type=int, default=2, help="timed renders per size (median)")
     args = p.parse_args()
+    if str(REPO_ROOT) not in sys.path:  # `python benchmarks/eval_bench.py` puts benchmarks/, not the root, first
+        sys.path.insert(0, str(REPO_ROOT))
     from viewseg.model import ModelConfig, ViewSeg, tune_cpu_allocator
 
     sizes = [tuple(int(x) for x in s.split("x")) for s in args.sizes]

@@ -54,7 +54,7 @@ def pyrender_scene(rmesh, face_id_colours: bool):
 def time_pyrender(rmesh, intr, poses, face_id_colours):
     import pyrender
 
-    from viewseg.trajectories.camera import c2w_opencv_to_gl
+    from viewseg.core.camera import c2w_opencv_to_gl
 
     scene = pyrender_scene(rmesh, face_id_colours)
     cam = pyrender.IntrinsicsCamera(intr.fx, intr.fy, intr.cx, intr.cy, znear=0.01, zfar=100.0)
@@ -95,7 +95,7 @@ def main() -> None:
 
     from viewseg.render import RenderMesh
     from viewseg.scenes.synth.generate import generate_scene
-    from viewseg.trajectories.camera import Intrinsics
+    from viewseg.core.camera import Intrinsics
     from viewseg.trajectories.circle import CircleConfig, circle_trajectory
 
     scene = generate_scene(args.seed, 0, faces_target=args.faces)

@@ -23,7 +23,7 @@ import torch
 def make_inputs(cfg, B: int = 1):
     """Random source views around a room-sized volume, with the preset's resolution and ray counts."""
     from viewseg.model import Rays
-    from viewseg.trajectories.camera import Intrinsics, look_at_opencv
+    from viewseg.core.camera import Intrinsics, look_at_opencv
 
     W, H, V = cfg.data.width, cfg.data.height, 4
     intr = Intrinsics.from_hfov(W, H, 60.0)
@@ -63,7 +63,7 @@ def time_steps(cfg, steps: int) -> tuple[float, int]:
 def time_image(cfg, width: int, height: int, max_chunks: int | None, chunk: int = 4096) -> tuple[float, bool]:
     """Seconds for one full target image at width x height (extrapolated from max_chunks chunks if given)."""
     from viewseg.model import ViewSeg, render_image
-    from viewseg.trajectories.camera import Intrinsics, look_at_opencv
+    from viewseg.core.camera import Intrinsics, look_at_opencv
 
     model = ViewSeg(cfg.model).eval()
     src_rgb, K, c2w, _, _ = make_inputs(cfg)
@@ -84,7 +84,8 @@ def time_image(cfg, width: int, height: int, max_chunks: int | None, chunk: int 
 
 
 def main() -> None:
-    from viewseg.train.config import apply_overrides, preset
+    from viewseg.core.config import apply_overrides
+    from viewseg.train.config import preset
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--presets", nargs="+", default=["cpu-tiny", "cpu-small", "paper"], help="presets to time")

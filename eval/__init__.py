@@ -10,8 +10,9 @@
 - :mod:`.evaluate` (``viewseg-eval``): a checkpoint on every pair of a dataset -> :class:`~.evaluate.EvalResult`,
   reports and saved predictions. :mod:`.robustness` (``viewseg-robustness``): every model at every noise level.
 - :mod:`.cloudseg` and :mod:`.baselines` (``viewseg-baselines``): the CloudSeg-style explicit baseline (labels
-  lifted with depth and z-buffered into the target; holes are :data:`NO_PREDICTION`) and the target-view oracle,
-  both with the 2D network of :mod:`viewseg.train.seg2d`. :mod:`.compare` (``viewseg-compare``): one table.
+  lifted with depth and z-buffered into the target; holes are :data:`~viewseg.labelmaps.NO_PREDICTION`) and the
+  target-view oracle, both with the 2D network of :mod:`viewseg.train.seg2d`. :mod:`.compare` (``viewseg-compare``):
+  one table.
 - :mod:`.figures`, :mod:`.video`, :mod:`.pointcloud` (``viewseg-figures``, ``viewseg-video``,
   ``viewseg-pointcloud``): the paper's figure layout, a GIF along a trajectory, a semantic point cloud.
 
@@ -35,7 +36,6 @@ from .metrics import (
     DEPTH_COLUMNS,
     DEPTH_COLUMNS_COMPACT,
     DEPTH_EPS,
-    NO_PREDICTION,
     PACC_MACC_NOTE,
     SEMANTIC_COLUMNS,
     DepthAccumulator,
@@ -55,8 +55,6 @@ from viewseg.trajectories.noise import (  # re-exported: evaluation's noisy came
     noise_rng,
     perturb_batch,
     perturb_sources,
-    xyz_angles,
-    xyz_rotation,
 )
 
 __all__ = [
@@ -64,7 +62,6 @@ __all__ = [
     "DEPTH_COLUMNS",
     "DEPTH_COLUMNS_COMPACT",
     "DEPTH_EPS",
-    "NO_PREDICTION",
     "PACC_MACC_NOTE",
     "SEMANTIC_COLUMNS",
     "CameraNoise",
@@ -82,6 +79,4 @@ __all__ = [
     "noise_rng",
     "perturb_batch",
     "perturb_sources",
-    "xyz_angles",
-    "xyz_rotation",
 ]

@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from viewseg.eval.options import add_eval_arguments
+
 
 def build_parser() -> argparse.ArgumentParser:
     from viewseg.eval.baselines import VARIANTS
@@ -13,26 +15,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="viewseg-baselines",
         description="Evaluate the baselines on the source-target pairs of a dataset, with the metrics of "
-                    "viewseg-eval: " + "; ".join(f"{k}: {v}" for k, v in VARIANTS.items()) + ". Writes "
+                    "viewseg-eval: " + "; ".join(f"{k}: {v[2]}" for k, v in VARIANTS.items()) + ". Writes "
                     "OUT/<variant>/metrics.json and metrics.md per variant and OUT/baselines.md.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
         epilog="example:\n  viewseg-baselines runs/seg2d out/dataset --scenes synth_005 --out results/baselines",
     )
     p.add_argument("seg2d", help="2D-network checkpoint or run folder written by viewseg-train-2d")
-    p.add_argument("dataset", help="dataset folder written by viewseg-render")
     p.add_argument("--out", type=Path, default=Path("baselines"), help="report folder")
     p.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS), help="which baselines")
-    p.add_argument("--scenes", nargs="+", default=None, metavar="NAME", help="only these scenes of the dataset")
-    p.add_argument("--max-pairs", type=int, default=None, help="evaluate only the first N pairs")
-    p.add_argument("--width", type=int, default=None, help="evaluation width (default: the 2D network's training width)")
-    p.add_argument("--height", type=int, default=None, help="evaluation height (default: its training height)")
     p.add_argument("--splat-radius", type=int, default=1,
                    help="CloudSeg: each lifted point covers a (2r+1) x (2r+1) square of target pixels")
-    p.add_argument("--camera-noise-deg", type=float, default=0.0,
-                   help="perturb each source camera's rotation by U[-A, A] deg per axis (as viewseg-eval)")
-    p.add_argument("--noise-seed", type=int, default=0, help="seed of the camera noise (as viewseg-eval)")
-    p.add_argument("--device", default="auto", help="cpu, cuda, cuda:1 ... or auto")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_eval_arguments(p, "dataset", "scenes", "max_pairs", "width", "height", "camera_noise_deg", "noise_seed",
+                       "device", "no_progress")
     return p
 
 
@@ -42,19 +36,20 @@ def main(argv: list[str] | None = None) -> int:
     from viewseg.eval.evaluate import eval_dataset
     from viewseg.eval.metrics import markdown_table
     from viewseg.model import resolve_device
-    from viewseg.scenes.ply import atomic_write
-    from viewseg.train.checkpoint import CheckpointError
-    from viewseg.train.data import DatasetFolderError
-    from viewseg.train.seg2d import load_seg2d
+    from viewseg.core.io import atomic_write
+    from viewseg.model.checkpoint import CheckpointError
+    from viewseg.data.layout import DatasetFolderError
+    from viewseg.model.checkpoint import load_checkpoint
     from viewseg.trajectories.noise import CameraNoise
 
     try:
-        net, cfg = load_seg2d(args.seg2d, resolve_device(args.device))
-        size = (args.width or cfg["width"], args.height or cfg["height"])
-        run_cfg = {"data": {"label_set": cfg["label_set"], "width": cfg["width"], "height": cfg["height"]}}
+        run_cfg = load_checkpoint(args.seg2d).config
+        d = run_cfg["data"]
+        size = (args.width or d["width"], args.height or d["height"])
         ds = eval_dataset(args.dataset, run_cfg, args.scenes, None, size, args.max_pairs)
         noise = CameraNoise(args.camera_noise_deg, 0.0, args.noise_seed)
-        results = evaluate_baselines(net, ds, args.variants, noise, args.splat_radius, progress=not args.no_progress)
+        results = evaluate_baselines(args.seg2d, ds, args.variants, noise, args.splat_radius,
+                                     resolve_device(args.device), progress=not args.no_progress)
     except (CheckpointError, DatasetFolderError, ValueError) as e:
         print(f"viewseg-baselines: {e}", file=sys.stderr)
         return 2

@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from viewseg.eval.options import add_eval_arguments
+
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
@@ -16,23 +18,12 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("checkpoint", help="checkpoint file or training run folder (uses checkpoints/last.ckpt)")
-    p.add_argument("dataset", help="dataset folder (one sub-folder per scene) or one scene folder")
-    p.add_argument("--scenes", nargs="+", default=None, metavar="NAME", help="only these scenes of the dataset")
     p.add_argument("--out", type=Path, default=None,
                    help="report folder (default: <run folder>/eval/<dataset name>[-noiseA])")
     p.add_argument("--save-predictions", type=Path, default=None, metavar="DIR",
                    help="also write each target's predicted class ids (uint8 PNG) and depth (uint16 mm PNG)")
-    p.add_argument("--camera-noise-deg", type=float, default=0.0,
-                   help="perturb each source camera's rotation by U[-A, A] deg about its X, Y, Z axes")
-    p.add_argument("--camera-noise-translation", type=float, default=0.0,
-                   help="also shift each source camera by U[-T, T] m along its axes")
-    p.add_argument("--noise-seed", type=int, default=0, help="seed of the camera noise (same noise for every model)")
-    p.add_argument("--label-set", default=None, help="label set (default: the training run's)")
-    p.add_argument("--width", type=int, default=None, help="evaluation width (default: the training run's)")
-    p.add_argument("--height", type=int, default=None, help="evaluation height (default: the training run's)")
-    p.add_argument("--max-pairs", type=int, default=None, help="evaluate only the first N pairs")
-    p.add_argument("--device", default="auto", help="cpu, cuda, cuda:1 ... or auto")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_eval_arguments(p, "dataset", "scenes", "max_pairs", "width", "height", "label_set", "camera_noise_deg",
+                       "camera_noise_translation", "noise_seed", "device", "no_progress")
     return p
 
 
@@ -41,8 +32,8 @@ def main(argv: list[str] | None = None) -> int:
     from viewseg.eval.evaluate import eval_dataset, evaluate, load_model, write_report
     from viewseg.eval.metrics import markdown_table
     from viewseg.model import prepare_device
-    from viewseg.train.checkpoint import CheckpointError, resolve_checkpoint
-    from viewseg.train.data import DatasetFolderError
+    from viewseg.model.checkpoint import CheckpointError, resolve_checkpoint
+    from viewseg.data.layout import DatasetFolderError
     from viewseg.trajectories.noise import CameraNoise
 
     device = prepare_device(args.device)  # on CPU: about 40% faster model evaluation (viewseg.model.runtime)

@@ -18,7 +18,7 @@ from pathlib import Path
 from viewseg.eval.evaluate import EvalResult
 from viewseg.eval.metrics import DepthMetrics, SemanticMetrics, markdown_table
 from viewseg.eval.robustness import DEPTH_FIELDS, SEMANTIC_FIELDS
-from viewseg.scenes.ply import atomic_write
+from viewseg.core.io import atomic_write
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,9 @@
-"""Evaluate a trained ViewSeg checkpoint on a rendered dataset: every pair's target view, predicted whole.
+"""The one evaluation loop of every method: every pair's target view, predicted whole, against the truth.
 
-For each pair the model sees only the 4 source views (optionally with noisy cameras, :mod:`.noise`) and renders
-the target camera; the prediction is compared with the target's true classes and planar depth
-(:mod:`.metrics`). Predictions can be saved in the dataset's encodings.
+For each pair a method (:mod:`viewseg.model.registry`) predicts the target camera from the pair's source views
+(optionally with noisy cameras, :mod:`viewseg.trajectories.noise`; the same draws for every method); what else it
+may look at is the method's own rule (the oracle sees the target image). The prediction is compared with the
+target's true classes and planar depth (:mod:`.metrics`). Predictions can be saved in the dataset's encodings.
 """
 
 from __future__ import annotations
@@ -14,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from viewseg.core.io import atomic_write
+from viewseg.data import images, layout
 from viewseg.eval.metrics import DepthAccumulator, DepthMetrics, SemanticConfusion, SemanticMetrics
+from viewseg.labelmaps import IGNORE_INDEX, NO_PREDICTION, get_label_set
 from viewseg.trajectories.noise import CameraNoise, perturb_sources
-from viewseg.labelmaps import get_label_set
-from viewseg.render import images
-from viewseg.scenes.ply import atomic_write
 
 
 @dataclass
@@ -44,19 +45,13 @@ class EvalResult:
                    int(d["num_pairs"]), d["label_set"], float(d.get("camera_noise_deg", 0.0)))
 
 
-def load_model(checkpoint: str | Path, device: str | torch.device = "cpu"):
-    """The model of a training checkpoint (file or run folder), in eval mode, and the run's config dict.
+def load_model(checkpoint: str | Path, device: str | torch.device = "cpu", method: str | None = None,
+               overrides: dict | None = None):
+    """The method of a training checkpoint (file or run folder), in eval mode, and the run's config dict
+    (:func:`viewseg.model.registry.load_method`: ``method`` evaluates shared weights as another method)."""
+    from viewseg.model.registry import load_method
 
-    Weights come from the checkpoint, so the encoder is built without downloading pretrained weights.
-    """
-    from viewseg.model import ModelConfig, ViewSeg
-    from viewseg.train.checkpoint import load_checkpoint
-
-    ckpt = load_checkpoint(checkpoint)
-    mcfg = dict(ckpt.config["model"], encoder_weights=None)
-    model = ViewSeg(ModelConfig(**mcfg))
-    model.load_state_dict(ckpt.model)
-    return model.to(device).eval(), ckpt.config
+    return load_method(checkpoint, method, overrides, device)
 
 
 def source_poses(sample, noise: CameraNoise | None):
@@ -67,25 +62,21 @@ def source_poses(sample, noise: CameraNoise | None):
     return perturb_sources(sample.src_c2w, noise, key=f"{sample.scene}:{sample.target}")
 
 
-def predict_pair(model, dataset, index: int, noise: CameraNoise | None = None, chunk: int = 4096):
-    """Pair ``index`` of ``dataset`` (with its whole target) and the model's rendering of its target from the
-    source views only: ``(PairSample, ImageResult)`` at the dataset's target resolution."""
-    from viewseg.model import render_image
-
+def predict_pair(model, dataset, index: int, noise: CameraNoise | None = None):
+    """Pair ``index`` of ``dataset`` (with its whole target) and the method's prediction of its target:
+    ``(PairSample, TargetPrediction)`` at the dataset's target resolution."""
     s = dataset.sample(index, epoch=0, include_full_target=True)
-    out = render_image(model, s.src_rgb, s.src_K, source_poses(s, noise), s.tgt_K, s.tgt_c2w, dataset.height,
-                       dataset.width, chunk=chunk)
-    return s, out
+    return s, model.predict(s, source_poses(s, noise), dataset.height, dataset.width)
 
 
 def evaluate(model, dataset, noise: CameraNoise | None = None, save_dir: str | Path | None = None,
-             chunk: int = 4096, progress: bool = True) -> EvalResult:
-    """Metrics of ``model`` over every pair of ``dataset`` (a :class:`viewseg.train.ViewSegDataset`).
+             progress: bool = True, desc: str = "evaluate") -> EvalResult:
+    """Metrics of ``model`` over every pair of ``dataset`` (a :class:`viewseg.data.pairs.PairDataset`).
 
     ``noise`` perturbs the source cameras only (:func:`source_poses`), so that every model sees the same noise
     for the same pair. With ``save_dir``: ``<scene>/semantic/<target>.png`` (uint8 class ids, 255 never
-    predicted), ``<scene>/depth/<target>.png`` (uint16 mm) and ``<scene>/rgb/<target>.png`` (8-bit colour) plus
-    ``predictions.json`` listing each pair.
+    predicted), ``<scene>/depth/<target>.png`` (uint16 mm) and, for methods that predict colour,
+    ``<scene>/rgb/<target>.png`` (8-bit) plus ``predictions.json`` listing each pair.
     """
     from tqdm import tqdm
 
@@ -94,20 +85,21 @@ def evaluate(model, dataset, noise: CameraNoise | None = None, save_dir: str | P
     depth_acc = DepthAccumulator()
     preds: list[dict] = []
     save = Path(save_dir) if save_dir is not None else None
-    for i in tqdm(range(len(dataset)), desc="evaluate", unit="pair", disable=not progress, leave=False):
-        s, out = predict_pair(model, dataset, i, noise, chunk)
-        pred_sem = out.semantic.cpu().numpy()  # (H, W)
-        pred_depth = out.depth.float().cpu().numpy()  # (H, W) metres
+    for i in tqdm(range(len(dataset)), desc=desc, unit="pair", disable=not progress, leave=False):
+        s, out = predict_pair(model, dataset, i, noise)
+        pred_sem, pred_depth = out.semantic, out.depth  # (H, W) class ids, (H, W) metres
         gt_sem = s.tgt_sem_full.numpy()
         sem_acc.update(pred_sem, gt_sem)
         depth_acc.update(pred_depth, s.tgt_depth_full.numpy(), gt_sem, stuff_ids=ls.stuff_ids)
         if save is not None:
-            paths = {kind: save / s.scene / kind / f"{s.target:06d}.png" for kind in ("semantic", "depth", "rgb")}
+            kinds = ("semantic", "depth") + (("rgb",) if out.rgb is not None else ())
+            paths = {kind: layout.view_file(save / s.scene, kind, s.target) for kind in kinds}
             for p in paths.values():
                 p.parent.mkdir(parents=True, exist_ok=True)
-            images.write_label8(paths["semantic"], pred_sem)
+            images.write_label8(paths["semantic"], np.where(pred_sem == NO_PREDICTION, IGNORE_INDEX, pred_sem))
             images.write_depth(paths["depth"], pred_depth)
-            images.write_rgb(paths["rgb"], (out.rgb.float().clamp(0, 1).cpu().numpy() * 255).round().astype(np.uint8))
+            if out.rgb is not None:
+                images.write_rgb(paths["rgb"], (out.rgb * 255).round().astype(np.uint8))
             preds.append({"scene": s.scene, "target": s.target, "sources": list(s.sources),
                           **{k: str(p.relative_to(save)) for k, p in paths.items()}})
     if save is not None:
@@ -125,12 +117,12 @@ def eval_dataset(data: str | Path, run_config: dict, scenes=None, label_set: str
     """The evaluation dataset at the training run's label set: targets at ``size`` = (W, H) (default the run's
     training resolution), source views always at the training resolution, as the model was trained on them
     (the model renders any target resolution: rays come from the target's own intrinsics)."""
-    from viewseg.train.data import ViewSegDataset
+    from viewseg.data.pairs import PairDataset
 
     d = run_config["data"]
     ls = get_label_set(label_set or d["label_set"])
     train_size = (int(d["width"]), int(d["height"]))
-    return ViewSegDataset(data, scenes=scenes, label_set=ls.name, image_size=size or train_size, rays_per_image=1,
+    return PairDataset(data, scenes=scenes, label_set=ls.name, image_size=size or train_size, rays_per_image=1,
                           source_rays_per_image=0, include_full_target=True, max_pairs=max_pairs,
                           source_size=train_size)
 

@@ -34,7 +34,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from viewseg.labelmaps import LabelSet, colorize, get_label_set
-from viewseg.scenes.ply import atomic_write
+from viewseg.core.io import atomic_write
 
 #: Depth range of the colour scale, metres (the model's default near / far planes).
 DEPTH_RANGE_M: tuple[float, float] = (0.1, 20.0)
@@ -311,20 +311,21 @@ def write_figures(predictions_dir: str | Path, dataset_root: str | Path, out_dir
 
     The true target and the prediction's own source views come from ``dataset_root`` at the predictions'
     resolution and label set. Returns the written paths, in predictions.json order.
-    Raises :class:`PredictionsFolderError`, :class:`viewseg.train.data.DatasetFolderError` or
-    :class:`viewseg.render.images.ImageFileError`, each naming the path.
+    Raises :class:`PredictionsFolderError`, :class:`viewseg.data.layout.DatasetFolderError` or
+    :class:`viewseg.data.images.ImageFileError`, each naming the path.
     """
     from tqdm import tqdm
 
-    from viewseg.render import images
-    from viewseg.train.data import DatasetFolderError, ViewSegDataset
+    from viewseg.data import images
+    from viewseg.data.layout import DatasetFolderError
+    from viewseg.data.pairs import PairDataset
 
     folder = read_predictions(predictions_dir)
     preds = folder.predictions[:max_figures] if max_figures is not None else folder.predictions
     if not preds:
         return []
     scene_names = sorted({p.scene for p in preds})
-    ds = ViewSegDataset(dataset_root, scenes=scene_names, label_set=folder.label_set,
+    ds = PairDataset(dataset_root, scenes=scene_names, label_set=folder.label_set,
                         image_size=(folder.width, folder.height), rays_per_image=1, source_rays_per_image=0)
     scenes = {s.name: s for s in ds.scenes}
     shape = (folder.height, folder.width)

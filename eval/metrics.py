@@ -32,9 +32,10 @@ pooled over every valid pixel of the dataset (not averaged per image) and predic
 each also over thing pixels (``_t``) and stuff pixels (``_s``), chosen by the *true* class label. Pixels with
 the ignore label count in the overall numbers only (ViewSeg's ``eval.py`` counted them as things).
 
-Methods that leave pixels without a prediction (CloudSeg's holes) pass :data:`NO_PREDICTION` there: such a pixel
-counts in its true class's ``pos_gt`` (so it lowers that class's IoU and accuracy, and pACC) but in no class's
-``pos_pred``, i.e. it is wrong without being a false positive of any class (``SemanticConfusion.missed``).
+Methods that leave pixels without a prediction (CloudSeg's holes) pass :data:`~viewseg.labelmaps.NO_PREDICTION`
+(-1) there: such a pixel counts in its true class's ``pos_gt`` (so it lowers that class's IoU and accuracy, and
+pACC) but in no class's ``pos_pred``, i.e. it is wrong without being a false positive of any class
+(``SemanticConfusion.missed``).
 
 Tables (:func:`markdown_table`) follow the paper's column order; see :data:`PACC_MACC_NOTE`.
 """
@@ -47,10 +48,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from viewseg.labelmaps import IGNORE_INDEX
-
-#: The prediction value of a pixel a method left empty (a hole): wrong for its true class, no class's false positive.
-NO_PREDICTION: int = -1
+from viewseg.labelmaps import IGNORE_INDEX, NO_PREDICTION
 
 #: Predictions below this (metres) are clamped to it, for the delta ratio only (L1 / Rel use the raw value),
 #: so a prediction <= 0 counts as a miss at every threshold instead of producing inf / NaN.

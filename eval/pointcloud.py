@@ -32,8 +32,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from viewseg.core.camera import project_points, unproject
+from viewseg.core.camera_torch import rays_for_pixels
 from viewseg.labelmaps import colorize, get_label_set
-from viewseg.scenes.ply import atomic_write
+from viewseg.core.ply import write_vertex_ply
 
 #: Percentile of the model's predicted source-view depth used as the default depth limit.
 DEPTH_PERCENTILE = 95.0
@@ -69,12 +71,11 @@ def frustum_bounds(src_K: np.ndarray, src_c2w: np.ndarray, width: int, height: i
     Args:
         src_K: (V, 3, 3) intrinsics at (width, height); src_c2w: (V, 4, 4) c2w_opencv.
     """
-    corners_uv = np.array([[0, 0, 1], [width, 0, 1], [0, height, 1], [width, height, 1]], np.float64)  # (4, 3)
+    corners_uv = np.array([[0, 0], [width, 0], [0, height], [width, height]], np.float64)  # (4, 2) image corners
     pts = []
     for K, c2w in zip(np.asarray(src_K, np.float64), np.asarray(src_c2w, np.float64)):
-        rays = corners_uv @ np.linalg.inv(K).T  # (4, 3) camera frame, z = 1
         for d in (near, max_depth):
-            pts.append((rays * d) @ c2w[:3, :3].T + c2w[:3, 3])  # (4, 3) world
+            pts.append(unproject(corners_uv, d, K, c2w))  # (4, 3) world
     pts = np.concatenate(pts)  # (V * 8, 3)
     return np.stack([pts.min(0), pts.max(0)])
 
@@ -103,12 +104,9 @@ def in_view_mask(points: np.ndarray, src_K: np.ndarray, src_c2w: np.ndarray, wid
     p = np.asarray(points, np.float64)
     out = np.zeros(len(p), bool)
     for K, c2w in zip(np.asarray(src_K, np.float64), np.asarray(src_c2w, np.float64)):
-        cam = (p - c2w[:3, 3]) @ c2w[:3, :3]  # (M, 3) camera frame: R^T (p - c)
-        z = cam[:, 2]
+        uv, z = project_points(p, K, c2w)  # (M, 2), (M,)
         front = (z >= near) & (z <= max_depth)
-        zs = np.where(front, z, 1.0)
-        u = K[0, 0] * cam[:, 0] / zs + K[0, 1] * cam[:, 1] / zs + K[0, 2]
-        v = K[1, 1] * cam[:, 1] / zs + K[1, 2]
+        u, v = uv[:, 0], uv[:, 1]
         out |= front & (u >= 0) & (u <= width) & (v >= 0) & (v <= height)
     return out
 
@@ -126,7 +124,6 @@ def estimate_max_depth(model, feats, src_K: torch.Tensor, src_c2w: torch.Tensor,
     Args:
         feats: ``model.encode(src_rgb[None])``; src_K: (1, V, 3, 3); src_c2w: (1, V, 4, 4) on the model's device.
     """
-    from viewseg.model import rays_for_pixels
     from viewseg.model.types import Rays
 
     step = max(1, width // columns)
@@ -135,7 +132,7 @@ def estimate_max_depth(model, feats, src_K: torch.Tensor, src_c2w: torch.Tensor,
     vv, uu = torch.meshgrid(vs, us, indexing="ij")
     uv = torch.stack([uu, vv], -1).reshape(1, -1, 2)  # (1, P, 2)
     v = src_K.shape[1]
-    rays = [rays_for_pixels(src_K[:, j], src_c2w[:, j], uv) for j in range(v)]
+    rays = [Rays(*rays_for_pixels(src_K[:, j], src_c2w[:, j], uv)) for j in range(v)]
     depth = model.render_rays(feats, src_K, src_c2w, Rays.cat(rays), perturb=False).final.depth  # (1, V * P)
     d = float(np.percentile(depth.float().cpu().numpy(), percentile))
     return float(np.clip(d, 2 * model.cfg.near, model.cfg.far))
@@ -186,7 +183,7 @@ def semantic_point_cloud(model, sample, label_set, grid: int = 48, keep_fraction
 
     Args:
         model: a :class:`viewseg.model.ViewSeg`; run in eval mode under ``no_grad`` (its mode is restored).
-        sample: a :class:`viewseg.train.data.PairSample`; only its source views are used (src_rgb (V, 3, H, W),
+        sample: a :class:`viewseg.data.pairs.PairSample`; only its source views are used (src_rgb (V, 3, H, W),
             src_K (V, 3, 3), src_c2w (V, 4, 4)).
         label_set: the label set of the model's classes (palette).
         grid: grid points along the longest side of the box (memory and time grow as ``grid ** 3``).
@@ -248,16 +245,8 @@ def write_point_cloud_ply(path: str | Path, cloud: PointCloud) -> Path:
     v["x"], v["y"], v["z"] = cloud.points[:, 0], cloud.points[:, 1], cloud.points[:, 2]
     v["red"], v["green"], v["blue"] = cloud.colors[:, 0], cloud.colors[:, 1], cloud.colors[:, 2]
     v["class"], v["density"] = cloud.classes, cloud.density
-    header = "\n".join([
-        "ply", "format binary_little_endian 1.0",
-        f"comment viewseg semantic point cloud, label set {cloud.label_set}, density = sigma in 1/m",
-        f"element vertex {n}",
-        "property float x", "property float y", "property float z",
-        "property uchar red", "property uchar green", "property uchar blue",
-        "property uchar class", "property float density", "end_header", ""])
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_write(path) as f:
-        f.write(header.encode("ascii"))
-        f.write(v.tobytes())
+    write_vertex_ply(path, v, comments=[
+        f"viewseg semantic point cloud, label set {cloud.label_set}, density = sigma in 1/m"])
     return path

@@ -26,7 +26,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from viewseg.eval.metrics import DepthMetrics, SemanticMetrics, format_metric, json_ready, markdown_table
-from viewseg.scenes.ply import atomic_write
+from viewseg.core.io import atomic_write
 from viewseg.trajectories.noise import CameraNoise
 
 #: The paper's levels: exact cameras up to its 10 deg.
@@ -173,7 +173,7 @@ def run_study(
         size: (width, height) of the evaluation; default each run's training resolution.
     """
     from viewseg.eval.evaluate import EvalResult, eval_dataset, evaluate, load_model, write_report
-    from viewseg.train.checkpoint import resolve_checkpoint
+    from viewseg.model.checkpoint import resolve_checkpoint
 
     out = Path(out_dir)
     settings = StudySettings(str(Path(dataset).resolve()), list(scenes) if scenes else None, max_pairs,

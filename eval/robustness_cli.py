@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from viewseg.eval.options import add_eval_arguments
+
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
@@ -22,20 +24,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("checkpoints", nargs="+", metavar="CKPT",
                    help="checkpoint files or training run folders; NAME=PATH names a model (default: the run "
                         "folder's name)")
-    p.add_argument("--dataset", required=True, type=Path, help="dataset folder written by viewseg-render")
     p.add_argument("--noise", default="0,2.5,5,7.5,10",
                    help="comma-separated rotation noise levels a in degrees (per camera axis)")
-    p.add_argument("--noise-translation", type=float, default=0.0,
-                   help="also shift each source camera by U[-T, T] m along its axes at every level a > 0")
-    p.add_argument("--noise-seed", type=int, default=0, help="seed of the camera noise")
     p.add_argument("--out", type=Path, default=Path("robustness"), help="study folder")
-    p.add_argument("--scenes", nargs="+", default=None, metavar="NAME", help="only these scenes of the dataset")
-    p.add_argument("--max-pairs", type=int, default=None, help="evaluate only the first N pairs")
-    p.add_argument("--width", type=int, default=None, help="evaluation width (default: each run's training width)")
-    p.add_argument("--height", type=int, default=None, help="evaluation height (default: each run's training height)")
-    p.add_argument("--label-set", default=None, help="label set (default: each run's)")
-    p.add_argument("--device", default="auto", help="cpu, cuda, cuda:1 ... or auto")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_eval_arguments(p, "dataset", "camera_noise_translation", "noise_seed", "scenes", "max_pairs", "width",
+                       "height", "label_set", "device", "no_progress",
+                       rename={"dataset": "--dataset", "camera_noise_translation": "--noise-translation"},
+                       required=["--dataset"])
     return p
 
 
@@ -43,8 +38,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from viewseg.eval.robustness import parse_levels, parse_models, pivot_table, run_study
     from viewseg.model import prepare_device
-    from viewseg.train.checkpoint import CheckpointError
-    from viewseg.train.data import DatasetFolderError
+    from viewseg.model.checkpoint import CheckpointError
+    from viewseg.data.layout import DatasetFolderError
 
     try:
         levels = parse_levels(args.noise)

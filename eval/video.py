@@ -22,7 +22,7 @@ from PIL import Image
 
 from viewseg.eval.figures import DEPTH_RANGE_M, PANEL_GAP, as_uint8, text_strip, upscale_nearest, log_depth_colormap
 from viewseg.labelmaps import colorize
-from viewseg.scenes.ply import atomic_write
+from viewseg.core.io import atomic_write
 from viewseg.trajectories.noise import CameraNoise
 
 #: Height of the caption strip above the panels, pixels.
@@ -48,10 +48,10 @@ class VideoResult:
 def scene_pairs(dataset, scene: str) -> list[tuple[int, int]]:
     """(dataset item index, target view) of every pair of ``scene``, by target view; the first pair per target.
 
-    Raises :class:`viewseg.train.data.DatasetFolderError` naming the scene (and the dataset's scenes) when it has
+    Raises :class:`viewseg.data.layout.DatasetFolderError` naming the scene (and the dataset's scenes) when it has
     no pairs in ``dataset``.
     """
-    from viewseg.train.data import DatasetFolderError
+    from viewseg.data.layout import DatasetFolderError
 
     by_target: dict[int, int] = {}
     for i, (si, target, _) in enumerate(dataset.items):
@@ -108,20 +108,19 @@ def gif_bytes(frames: list[Image.Image], fps: float) -> bytes:
 
 
 def trajectory_video(model, dataset, scene: str, out_path: str | Path, num_frames: int = 12, fps: float = 4.0,
-                     noise: CameraNoise | None = None, progress: bool = True, scale: int | None = None,
-                     chunk: int = 4096) -> VideoResult:
+                     noise: CameraNoise | None = None, progress: bool = True,
+                     scale: int | None = None) -> VideoResult:
     """Render ``num_frames`` pair targets of ``scene`` along its trajectory and write them as a GIF.
 
     Args:
         model: a :class:`viewseg.model.ViewSeg` (rendered in eval mode without gradients).
-        dataset: a :class:`viewseg.train.ViewSegDataset` holding the scene's pairs, at the rendering resolution.
+        dataset: a :class:`viewseg.data.pairs.PairDataset` holding the scene's pairs, at the rendering resolution.
         scene: scene folder name.
         out_path: the GIF (its folder is created).
         num_frames: frames wanted (fewer when the scene has fewer pair targets).
         fps: frames per second.
         noise: perturb each pair's source cameras (keyed ``"scene:target"``, as viewseg-eval); None = exact.
         scale: upscaling of every panel; None = :func:`auto_scale` of the dataset width.
-        chunk: rays per rendering chunk.
     """
     from tqdm import tqdm
 
@@ -134,12 +133,12 @@ def trajectory_video(model, dataset, scene: str, out_path: str | Path, num_frame
     scale = auto_scale(dataset.width) if scale is None else int(scale)
     frames = []
     for index, target in tqdm(picked, desc=f"video {scene}", unit="frame", disable=not progress, leave=False):
-        s, out = predict_pair(model, dataset, index, noise, chunk)  # as in evaluation
+        s, out = predict_pair(model, dataset, index, noise)  # as in evaluation
         frames.append(frame_image(
             s.tgt_rgb_full.permute(1, 2, 0).numpy(),  # (H, W, 3) float [0, 1]
-            out.rgb.float().clamp(0, 1).cpu().numpy(),  # (H, W, 3)
-            out.semantic.cpu().numpy(),  # (H, W)
-            out.depth.float().cpu().numpy(),  # (H, W) metres
+            out.rgb if out.rgb is not None else np.zeros((dataset.height, dataset.width, 3), np.float32),
+            out.semantic,  # (H, W)
+            out.depth,  # (H, W) metres
             dataset.label_set, scale, f"{scene}  view {target}  (sources {list(s.sources)})"))
     path = Path(out_path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -16,18 +16,16 @@ import argparse
 import sys
 from pathlib import Path
 
+from viewseg.eval.options import add_eval_arguments
+
 _FMT = argparse.ArgumentDefaultsHelpFormatter
 
 
 def _model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("checkpoint", help="checkpoint file or training run folder (uses checkpoints/last.ckpt)")
-    p.add_argument("dataset", help="dataset folder written by viewseg-render (one sub-folder per scene)")
+    add_eval_arguments(p, "dataset")
     p.add_argument("--scene", required=True, help="scene folder name in the dataset")
-    p.add_argument("--width", type=int, default=None, help="rendering width; None = the training run's")
-    p.add_argument("--height", type=int, default=None, help="rendering height; None = the training run's")
-    p.add_argument("--label-set", default=None, help="label set; None = the training run's")
-    p.add_argument("--device", default="auto", help="cpu, cuda, cuda:1 ... or auto")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_eval_arguments(p, "width", "height", "label_set", "device", "no_progress")
 
 
 def build_figures_parser() -> argparse.ArgumentParser:
@@ -38,11 +36,11 @@ def build_figures_parser() -> argparse.ArgumentParser:
                     "semantics, depth, with a log-scale depth legend (0.1-20 m) and a class legend. Writes "
                     "OUT/<scene>_<target>.png.")
     p.add_argument("predictions", type=Path, help="folder written by viewseg-eval --save-predictions")
-    p.add_argument("dataset", help="the dataset folder the predictions were made on (true views and sources)")
+    add_eval_arguments(p, "dataset")  # the one the predictions were made on (true views and sources)
     p.add_argument("--out", type=Path, required=True, help="folder of the figures")
     p.add_argument("--max", type=int, default=None, metavar="N", help="draw only the first N predictions; None = all")
     p.add_argument("--scale", type=int, default=4, help="integer upscaling of every panel (nearest neighbour)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_eval_arguments(p, "no_progress")
     return p
 
 
@@ -57,9 +55,7 @@ def build_video_parser() -> argparse.ArgumentParser:
     p.add_argument("--frames", type=int, default=12, help="number of frames (evenly spaced pair targets)")
     p.add_argument("--fps", type=float, default=4.0, help="frames per second")
     p.add_argument("--scale", type=int, default=None, help="panel upscaling; None = panels at least 256 px wide")
-    p.add_argument("--camera-noise-deg", type=float, default=0.0,
-                   help="perturb each source camera's rotation by U[-A, A] deg about its X, Y, Z axes")
-    p.add_argument("--noise-seed", type=int, default=0, help="seed of the camera noise")
+    add_eval_arguments(p, "camera_noise_deg", "noise_seed")
     return p
 
 
@@ -92,7 +88,7 @@ def _usage(prog: str, message: object) -> int:
 
 def _size_problem(args) -> str | None:
     """Why ``--width`` / ``--height`` cannot be encoded (sides must be multiples of 16), or None."""
-    from viewseg.train.config import IMAGE_MULTIPLE
+    from viewseg.model.encoder import IMAGE_MULTIPLE
 
     for name in ("width", "height"):
         v = getattr(args, name)
@@ -105,7 +101,7 @@ def _load(args):
     """(model, dataset of ``args.scene``); raises CheckpointError or DatasetFolderError naming the path."""
     from viewseg.eval.evaluate import eval_dataset, load_model
     from viewseg.model import prepare_device
-    from viewseg.train.checkpoint import resolve_checkpoint
+    from viewseg.model.checkpoint import resolve_checkpoint
 
     device = prepare_device(args.device)
     model, run_cfg = load_model(resolve_checkpoint(args.checkpoint), device)
@@ -118,8 +114,8 @@ def _load(args):
 def figures_main(argv: list[str] | None = None) -> int:
     args = build_figures_parser().parse_args(argv)
     from viewseg.eval.figures import PredictionsFolderError, write_figures
-    from viewseg.render.images import ImageFileError
-    from viewseg.train.data import DatasetFolderError
+    from viewseg.data.images import ImageFileError
+    from viewseg.data.layout import DatasetFolderError
 
     if args.scale < 1 or (args.max is not None and args.max < 0):
         return _usage("viewseg-figures", "--scale must be >= 1 and --max >= 0")
@@ -135,9 +131,9 @@ def figures_main(argv: list[str] | None = None) -> int:
 def video_main(argv: list[str] | None = None) -> int:
     args = build_video_parser().parse_args(argv)
     from viewseg.eval.video import trajectory_video
-    from viewseg.render.images import ImageFileError
-    from viewseg.train.checkpoint import CheckpointError
-    from viewseg.train.data import DatasetFolderError
+    from viewseg.data.images import ImageFileError
+    from viewseg.model.checkpoint import CheckpointError
+    from viewseg.data.layout import DatasetFolderError
     from viewseg.trajectories.noise import CameraNoise
 
     prog = "viewseg-video"
@@ -163,9 +159,9 @@ def video_main(argv: list[str] | None = None) -> int:
 def pointcloud_main(argv: list[str] | None = None) -> int:
     args = build_pointcloud_parser().parse_args(argv)
     from viewseg.eval.pointcloud import semantic_point_cloud, write_point_cloud_ply
-    from viewseg.render.images import ImageFileError
-    from viewseg.train.checkpoint import CheckpointError
-    from viewseg.train.data import DatasetFolderError
+    from viewseg.data.images import ImageFileError
+    from viewseg.model.checkpoint import CheckpointError
+    from viewseg.data.layout import DatasetFolderError
 
     prog = "viewseg-pointcloud"
     if problem := _size_problem(args):

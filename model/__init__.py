@@ -14,7 +14,7 @@ L     latent-term channels of the implicit function (combine_layer * hidden)
 H, W  image height and width in pixels (source: encoder input; h, w = H/4, W/4 feature map)
 ====  =====================================================================================
 
-Frames and units follow :mod:`viewseg.trajectories.camera`: Replica Z-up world in metres, ``c2w_opencv`` poses
+Frames and units follow :mod:`viewseg.core.camera`: Replica Z-up world in metres, ``c2w_opencv`` poses
 (x right, y down, z forward), pixel-corner coordinates (pixel (i, j) centred at (j + 0.5, i + 0.5)), and planar
 z-depth. Ray directions have camera-frame z = 1, so the ray parameter t, near/far and rendered depth are planar.
 
@@ -29,18 +29,12 @@ from viewseg.model.config import BACKBONES, ModelConfig
 from viewseg.model.encoder import IMAGENET_MEAN, IMAGENET_STD, SegmentationEncoder, load_backbone_weights
 from viewseg.model.encoding import encoding_dim, point_encoding, positional_encoding
 from viewseg.model.mlp import ResidualBlock, ResnetFC
-from viewseg.model.projection import (
-    project_to_grid,
-    rays_for_pixels,
-    sample_features,
-    sample_features_reference,
-    world_to_camera,
-)
+from viewseg.model.projection import project_to_grid, sample_features
 from viewseg.model.runtime import prepare_device, resolve_device, tune_cpu_allocator
-from viewseg.model.rendering import render_weights, volume_render, volume_render_reference
+from viewseg.model.rendering import render_weights, volume_render
 from viewseg.model.sampling import importance_samples, sample_pdf, stratified_samples
 from viewseg.model.types import ImageResult, PointOutputs, RayOutputs, Rays, RenderResult, SourceFeatures
-from viewseg.model.viewseg import ViewSeg, pixel_grid, render_image
+from viewseg.model.viewseg import ViewSeg, render_image
 
 __all__ = [
     "BACKBONES",
@@ -60,21 +54,16 @@ __all__ = [
     "encoding_dim",
     "importance_samples",
     "load_backbone_weights",
-    "pixel_grid",
     "point_encoding",
     "positional_encoding",
     "project_to_grid",
-    "rays_for_pixels",
     "render_image",
     "render_weights",
     "sample_features",
-    "sample_features_reference",
     "sample_pdf",
     "stratified_samples",
     "prepare_device",
     "resolve_device",
     "tune_cpu_allocator",
     "volume_render",
-    "volume_render_reference",
-    "world_to_camera",
 ]

@@ -17,7 +17,6 @@ states. Reading uses only ``safetensors`` and ``json``: nothing is unpickled. Fi
 from __future__ import annotations
 
 import json
-import os
 import random
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,7 +27,7 @@ import safetensors
 import safetensors.torch
 import torch
 
-from viewseg.scenes.ply import atomic_write
+from viewseg.core.io import atomic_write
 
 CHECKPOINT_FORMAT = "viewseg-train-checkpoint"
 CHECKPOINT_VERSION = 1
@@ -135,18 +134,6 @@ def save_checkpoint(path: str | Path, *, model_state: dict, optimizer_state: dic
     with atomic_write(path) as f:
         f.write(blob)
     return path
-
-
-def keep_copy(src: Path, dst: Path) -> None:
-    """``dst`` becomes a copy of ``src`` (a hard link when the file system allows), atomically."""
-    tmp = dst.with_name(f".{dst.name}.tmp")
-    tmp.unlink(missing_ok=True)
-    try:
-        os.link(src, tmp)
-    except OSError:
-        with open(src, "rb") as fi, atomic_write(tmp) as fo:
-            fo.write(fi.read())
-    os.replace(tmp, dst)
 
 
 def resolve_checkpoint(path: str | Path) -> Path:

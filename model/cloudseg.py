@@ -10,17 +10,22 @@ union of the source point clouds from the target camera. Here (numpy, exact z-bu
 
 Target pixels no point covers are holes: their class is :data:`~viewseg.eval.metrics.NO_PREDICTION` (counted as
 wrong by :class:`~viewseg.eval.metrics.SemanticConfusion`) and their depth 0 (an error of the whole true depth).
-Ties in z go to the first point in (view, row, column, offset) order; :func:`splat_reference` is the slow
-per-point loop that defines this and :func:`splat` must equal it.
+Ties in z go to the first point in (view, row, column, offset) order; ``splat_reference`` in
+``tests/reference/cloudseg.py`` is the slow per-point loop that defines this and :func:`splat` must equal it.
+Cameras follow :mod:`viewseg.core.camera` (lifting is :func:`~viewseg.core.camera.unproject_depth`, splatting
+projects with :func:`~viewseg.core.camera.project_points`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from viewseg.eval.metrics import NO_PREDICTION
+from viewseg.core.camera import project_points, unproject_depth
+from viewseg.labelmaps import IGNORE_INDEX, NO_PREDICTION
+from viewseg.model.method import TargetPrediction
+from viewseg.model.seg2d import Seg2DConfig, Seg2DNet
 
 
 @dataclass(frozen=True)
@@ -48,30 +53,22 @@ def lift_points(labels: np.ndarray, depth: np.ndarray, K: np.ndarray, c2w_opencv
     Returns:
         points (N, 3) float64 world, labels (N,) int64.
     """
-    V, H, W = depth.shape
-    j, i = np.meshgrid(np.arange(W) + 0.5, np.arange(H) + 0.5)  # pixel centres, (H, W)
     pts, labs = [], []
-    for v in range(V):
-        d = depth[v].astype(np.float64)
-        ok = np.isfinite(d) & (d > 0)
-        uv1 = np.stack([j[ok], i[ok], np.ones(int(ok.sum()))], -1)  # (n, 3)
-        cam = (uv1 @ np.linalg.inv(K[v]).T) * d[ok][:, None]  # (n, 3) camera frame
-        pts.append(cam @ c2w_opencv[v][:3, :3].T + c2w_opencv[v][:3, 3])
-        labs.append(np.asarray(labels[v])[ok].astype(np.int64))
+    for v in range(depth.shape[0]):
+        p, valid = unproject_depth(depth[v], K[v], c2w_opencv[v])  # (n, 3) world, (H, W) which pixels
+        pts.append(p)
+        labs.append(np.asarray(labels[v])[valid].astype(np.int64))
     return np.concatenate(pts), np.concatenate(labs)
 
 
 def _project(points: np.ndarray, K: np.ndarray, c2w_opencv: np.ndarray, near: float):
     """World points -> (target pixel column, row, z) of those in front of the camera, and their indices."""
-    R, t = c2w_opencv[:3, :3], c2w_opencv[:3, 3]
-    cam = (points - t) @ R  # (N, 3) = R^T (X - t)
-    front = cam[:, 2] > near
+    uv, z = project_points(points, K, c2w_opencv)  # (N, 2), (N,)
+    front = z > near
     idx = np.flatnonzero(front)
-    cam = cam[front]
-    uvw = cam @ K.T
-    u = np.floor(uvw[:, 0] / uvw[:, 2]).astype(np.int64)
-    v = np.floor(uvw[:, 1] / uvw[:, 2]).astype(np.int64)
-    return u, v, cam[:, 2], idx
+    u = np.floor(uv[front, 0]).astype(np.int64)
+    v = np.floor(uv[front, 1]).astype(np.int64)
+    return u, v, z[front], idx
 
 
 def _offsets(radius: int) -> np.ndarray:
@@ -104,30 +101,57 @@ def splat(points: np.ndarray, labels: np.ndarray, K: np.ndarray, c2w_opencv: np.
     return Splat(sem.reshape(height, width), depth.reshape(height, width))
 
 
-def splat_reference(points: np.ndarray, labels: np.ndarray, K: np.ndarray, c2w_opencv: np.ndarray, height: int,
-                    width: int, radius: int = 1, near: float = 1e-3) -> Splat:
-    """The slow obvious z-buffer: loop over points and footprint pixels, keep the strictly nearer point."""
-    sem = np.full((height, width), NO_PREDICTION, dtype=np.int64)
-    zbuf = np.full((height, width), np.inf)
-    R, t = np.asarray(c2w_opencv)[:3, :3], np.asarray(c2w_opencv)[:3, 3]
-    for n, X in enumerate(np.asarray(points, np.float64)):
-        x, y, z = R.T @ (X - t)
-        if not z > near:
-            continue
-        p = K @ np.array([x / z, y / z, 1.0])
-        u0, v0 = int(np.floor(p[0] / p[2])), int(np.floor(p[1] / p[2]))
-        for dv in range(-radius, radius + 1):
-            for du in range(-radius, radius + 1):
-                uu, vv = u0 + du, v0 + dv
-                if 0 <= uu < width and 0 <= vv < height and z < zbuf[vv, uu]:
-                    zbuf[vv, uu] = z
-                    sem[vv, uu] = int(labels[n])
-    depth = np.where(np.isfinite(zbuf), zbuf, 0.0).astype(np.float32)
-    return Splat(sem, depth)
-
-
 def cloudseg_predict(src_labels: np.ndarray, src_depth: np.ndarray, src_K: np.ndarray, src_c2w: np.ndarray,
                      tgt_K: np.ndarray, tgt_c2w: np.ndarray, height: int, width: int, radius: int = 1) -> Splat:
     """Lift the V source views ((V, H, W) labels and depth, (V, 3, 3) K, (V, 4, 4) c2w_opencv) and splat them."""
     pts, labs = lift_points(src_labels, src_depth, src_K, src_c2w)
     return splat(pts, labs, tgt_K, tgt_c2w, height, width, radius)
+
+
+# ---------------------------------------------------------------------------------------------- the method
+
+#: Where CloudSeg takes the source labels / depth it lifts from: the 2D network ("net") or the truth ("true").
+SOURCES = ("net", "true")
+
+
+@dataclass
+class CloudSegConfig(Seg2DConfig):
+    """The 2D network (:class:`viewseg.model.seg2d.Seg2DConfig`) and what CloudSeg lifts with it."""
+
+    label_source: str = field(default="net", metadata={"choices": SOURCES})
+    """Source-view labels lifted: the 2D network's ("net") or the true ones ("true", an upper bound)."""
+    depth_source: str = field(default="net", metadata={"choices": SOURCES})
+    """Source-view depth they are lifted with: the 2D network's ("net") or the true depth ("true")."""
+    radius: int = 1
+    """Splat radius in target pixels ((2r+1)^2 footprint per point)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.label_source not in SOURCES or self.depth_source not in SOURCES or self.radius < 0:
+            raise ValueError(f"need label_source and depth_source in {SOURCES} and radius >= 0, got "
+                             f"{self.label_source!r}, {self.depth_source!r}, {self.radius}")
+
+
+class CloudSeg(Seg2DNet):
+    """CloudSeg as a method: the 2D network on every source view, its labels lifted with depth and z-buffered
+    into the target camera (:func:`cloudseg_predict`). It trains as the 2D network does, and is built from a
+    ``seg2d`` checkpoint. With the true labels (``label_source="true"``), ignored source pixels are not lifted."""
+
+    config_cls = CloudSegConfig
+
+    def predict(self, sample, src_c2w, height: int, width: int) -> TargetPrediction:
+        cfg = self.cfg
+        labels = depth = None
+        if cfg.label_source == "net" or cfg.depth_source == "net":
+            out = self.segment(sample.src_rgb.to(next(self.parameters()).device))
+            labels, depth = out.semantic.cpu().numpy(), out.depth.float().cpu().numpy()  # (V, Hs, Ws)
+        if cfg.label_source == "true":
+            labels = sample.src_sem_full.numpy()  # (V, Hs, Ws), 255 = ignore
+        if cfg.depth_source == "true":
+            depth = sample.src_depth_full.numpy()
+        if cfg.label_source == "true":  # ignored source pixels are not lifted (no label to carry)
+            depth = np.where(labels == IGNORE_INDEX, 0.0, depth)
+        sp = cloudseg_predict(labels, depth, sample.src_K.double().numpy(), np.asarray(src_c2w, np.float64),
+                              sample.tgt_K.double().numpy(), sample.tgt_c2w.double().numpy(), height, width,
+                              cfg.radius)
+        return TargetPrediction(sp.semantic, sp.depth)

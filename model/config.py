@@ -74,6 +74,9 @@ class ModelConfig:
     views), then only the LAST residual block of each branch; the trunk blocks and the other head blocks exist (so a
     released checkpoint's tensors have somewhere to go) but are unused. False follows the paper."""
 
+    semantic_weight: float = 0.04
+    """lambda of the training loss L = L_rgb + lambda * L_semantic (the paper: 0.04; viewseg.model.losses)."""
+
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
             raise ValueError(f"backbone must be one of {BACKBONES}, got {self.backbone!r}")

@@ -17,8 +17,8 @@ from torch import nn
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
-#: H and W of the encoder input must be multiples of this (DeepLabv3+ encoder output stride).
-OUTPUT_STRIDE = 16
+#: H and W of every encoder input (source view) must be multiples of this: the DeepLabv3+ encoder's output stride.
+IMAGE_MULTIPLE = 16
 
 #: The feature map's stride relative to the input image.
 FEATURE_STRIDE = 4
@@ -64,9 +64,9 @@ class SegmentationEncoder(nn.Module):
     def forward(self, images: torch.Tensor) -> torch.Tensor:
         """(N, 3, H, W) RGB in [0, 1], H and W divisible by 16 -> (N, C, H/4, W/4) features."""
         h, w = images.shape[-2:]
-        if h % OUTPUT_STRIDE or w % OUTPUT_STRIDE:
+        if h % IMAGE_MULTIPLE or w % IMAGE_MULTIPLE:
             raise ValueError(
-                f"source image height and width must be divisible by {OUTPUT_STRIDE} (the DeepLabv3+ encoder's output "
+                f"source image height and width must be divisible by {IMAGE_MULTIPLE} (the DeepLabv3+ encoder's output "
                 f"stride), got {h}x{w} (H x W); resize or crop the source views, scaling the intrinsics to match"
             )
         if self.training and images.shape[0] < 2:

@@ -1,4 +1,4 @@
-"""The ViewSeg training objective (paper Sec. 3 + supplementary; facts in shared/notes/model-reference.md).
+"""The ViewSeg training objective and its batch glue (:func:`make_rays`, :func:`pair_loss`) (paper Sec. 3 + supplementary; facts in shared/notes/model-reference.md).
 
 For each rendering pass (coarse, and fine when the model has one)::
 
@@ -20,7 +20,9 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 
+from viewseg.core.camera_torch import rays_for_pixels
 from viewseg.labelmaps import IGNORE_INDEX
+from viewseg.model.types import Rays
 
 #: Weight of the semantic terms (paper: lambda = 0.04).
 SEMANTIC_WEIGHT = 0.04
@@ -119,3 +121,26 @@ def viewseg_loss(result, tgt_rgb: torch.Tensor, tgt_sem: torch.Tensor, src_rgb: 
         for k, v in terms.items():
             values[f"{name}_{k}"] = float(v.detach())
     return LossTerms(total=total, **values)
+
+
+def make_rays(batch) -> Rays:
+    """Target rays (B, R) followed by the source-view rays (B, V * Rs), world frame, for one model call.
+
+    ``batch`` is a batched :class:`viewseg.data.pairs.PairSample` (``src_uv`` view-major: rows v*Rs .. (v+1)*Rs-1
+    lie in source view v).
+    """
+    B, V = batch.src_rgb.shape[:2]
+    parts = [Rays(*rays_for_pixels(batch.tgt_K, batch.tgt_c2w, batch.tgt_uv))]  # (B, R)
+    n_src = batch.src_uv.shape[1]
+    if n_src:
+        Rs = n_src // V
+        origins, dirs = rays_for_pixels(batch.src_K.reshape(B * V, 3, 3), batch.src_c2w.reshape(B * V, 4, 4),
+                                        batch.src_uv.reshape(B * V, Rs, 2))  # (B*V, Rs, 3)
+        parts.append(Rays(origins.reshape(B, V * Rs, 3), dirs.reshape(B, V * Rs, 3)))
+    return Rays.cat(parts)
+
+
+def pair_loss(model, batch, semantic_weight: float = SEMANTIC_WEIGHT) -> LossTerms:
+    """The ViewSeg loss of one batch of pairs: all rays rendered in ONE model call (sources encoded once)."""
+    result = model(batch.src_rgb, batch.src_K, batch.src_c2w, make_rays(batch), perturb=True)
+    return viewseg_loss(result, batch.tgt_rgb, batch.tgt_sem, batch.src_ray_rgb, batch.src_ray_sem, semantic_weight)

@@ -1,7 +1,8 @@
-"""Rays from pixels, world -> source-camera transforms, projection and pixel-aligned feature sampling.
+"""Projection of points into the source views' feature maps and pixel-aligned feature sampling.
 
-Conventions are those of :mod:`viewseg.trajectories.camera`: ``c2w_opencv`` camera-to-world (x right, y down,
-z forward), pixel-corner image coordinates (pixel (i, j) centred at (u, v) = (j + 0.5, i + 0.5)), planar depth.
+The camera maths (rays, world -> camera, projection) is :mod:`viewseg.core.camera_torch`, with the conventions of
+:mod:`viewseg.core.camera`: ``c2w_opencv`` camera-to-world (x right, y down, z forward), pixel-corner image
+coordinates (pixel (i, j) centred at (u, v) = (j + 0.5, i + 0.5)), planar depth.
 
 Feature sampling: the stride-4 feature map covers exactly the encoder's (H, W) input, so a projection (u, v) at
 encoder-input resolution maps to ``grid_sample`` coordinates ``(2 u / W - 1, 2 v / H - 1)`` with
@@ -19,47 +20,10 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from viewseg.model.types import Rays
+from viewseg.core.camera_torch import camera_to_pixels
 
 #: Points at planar depth <= this in a source camera are "behind" it.
 MIN_DEPTH = 1e-6
-
-
-def rays_for_pixels(K: torch.Tensor, c2w_opencv: torch.Tensor, uv: torch.Tensor) -> Rays:
-    """Rays through pixel coordinates of a batch of cameras.
-
-    Args:
-        K: (B, 3, 3) intrinsics at the resolution of ``uv``.
-        c2w_opencv: (B, 4, 4) camera-to-world.
-        uv: (B, R, 2) pixel coordinates, pixel-corner convention (pixel centres at +0.5).
-    Returns:
-        Rays with origins (B, R, 3) = camera centres and dirs (B, R, 3) = ``R_c2w @ K^-1 [u, v, 1]``, whose
-        camera-frame z component is 1 (so ray parameter t is planar depth), as ``camera.pixel_rays``.
-    """
-    uv1 = torch.cat([uv, torch.ones_like(uv[..., :1])], dim=-1)  # (B, R, 3)
-    d_cam = uv1 @ torch.linalg.inv(K).transpose(-1, -2)  # (B, R, 3), z = 1 for K[2] = (0, 0, 1)
-    dirs = d_cam @ c2w_opencv[:, :3, :3].transpose(-1, -2)  # (B, R, 3) world
-    origins = c2w_opencv[:, None, :3, 3].expand_as(dirs)  # (B, R, 3)
-    return Rays(origins=origins, dirs=dirs)
-
-
-def world_to_camera(points: torch.Tensor, c2w_opencv: torch.Tensor) -> torch.Tensor:
-    """World points -> every source camera's frame.
-
-    Args:
-        points: (B, N, 3) world points, metres.
-        c2w_opencv: (B, V, 4, 4) source camera-to-world (rigid).
-    Returns:
-        (B, V, N, 3) points in each source camera's OpenCV frame (R^T (p - c)).
-    """
-    rot = c2w_opencv[..., :3, :3]  # (B, V, 3, 3)
-    centre = c2w_opencv[..., :3, 3]  # (B, V, 3)
-    return (points[:, None] - centre[:, :, None]) @ rot  # (B, V, N, 3)
-
-
-def rotate_to_camera(dirs: torch.Tensor, c2w_opencv: torch.Tensor) -> torch.Tensor:
-    """(B, N, 3) world directions -> (B, V, N, 3) in each source camera's frame (rotation only)."""
-    return dirs[:, None] @ c2w_opencv[..., :3, :3]  # (B, V, N, 3)
 
 
 def project_to_grid(
@@ -77,11 +41,7 @@ def project_to_grid(
         valid: (B, V, N) bool, z > MIN_DEPTH and (u, v) inside [0, W] x [0, H].
     """
     height, width = image_size
-    z = points_cam[..., 2]  # (B, V, N)
-    in_front = z > MIN_DEPTH
-    safe_z = torch.where(in_front, z, torch.ones_like(z))
-    xy1 = points_cam / safe_z[..., None]  # (B, V, N, 3), z = 1 where in front
-    uv = (xy1 @ K.transpose(-1, -2))[..., :2]  # (B, V, N, 2)
+    uv, in_front = camera_to_pixels(points_cam, K, MIN_DEPTH)  # (B, V, N, 2), (B, V, N)
     u, v = uv[..., 0], uv[..., 1]
     valid = in_front & (u >= 0) & (u <= width) & (v >= 0) & (v <= height)
     scale = torch.tensor([2.0 / width, 2.0 / height], dtype=uv.dtype, device=uv.device)
@@ -133,49 +93,3 @@ def sample_features(
         idx.reshape(-1, 4), table, per_sample_weights=wts.reshape(-1, 4).to(table.dtype), mode="sum"
     )  # (B*V*N, C)
     return out.reshape(b, v, n, c)
-
-
-def sample_features_reference(
-    feature_maps: torch.Tensor,
-    points_world: torch.Tensor,
-    K: torch.Tensor,
-    c2w_opencv: torch.Tensor,
-    image_size: tuple[int, int],
-) -> torch.Tensor:
-    """Slow, obvious reference for projection + sampling: loops over batch and views, explicit bilinear weights.
-
-    Args:
-        feature_maps: (B, V, C, h, w); points_world: (B, N, 3); K: (B, V, 3, 3); c2w_opencv: (B, V, 4, 4).
-    Returns:
-        (B, V, N, C), zeros for points behind a camera or outside its image.
-    """
-    height, width = image_size
-    b_size, v_size, c, h, w = feature_maps.shape
-    out = feature_maps.new_zeros(b_size, v_size, points_world.shape[1], c)
-    for b in range(b_size):
-        for v in range(v_size):
-            w2c = torch.linalg.inv(c2w_opencv[b, v])
-            p = points_world[b] @ w2c[:3, :3].T + w2c[:3, 3]  # (N, 3)
-            z = p[:, 2]
-            zs = torch.where(z.abs() < 1e-12, torch.full_like(z, 1e-12), z)  # no 0/0 behind the camera
-            u = K[b, v, 0, 0] * p[:, 0] / zs + K[b, v, 0, 1] * p[:, 1] / zs + K[b, v, 0, 2]
-            vv = K[b, v, 1, 1] * p[:, 1] / zs + K[b, v, 1, 2]
-            ok = (z > MIN_DEPTH) & (u >= 0) & (u <= width) & (vv >= 0) & (vv <= height)
-            # continuous feature-pixel coordinates: feature pixel j is centred at image u = (j + 0.5) * W / w
-            fx = (u * w / width - 0.5).clamp(0, w - 1)
-            fy = (vv * h / height - 0.5).clamp(0, h - 1)
-            x0 = fx.floor().long().clamp(max=w - 1)
-            y0 = fy.floor().long().clamp(max=h - 1)
-            x1 = (x0 + 1).clamp(max=w - 1)
-            y1 = (y0 + 1).clamp(max=h - 1)
-            ax = (fx - x0)[:, None]
-            ay = (fy - y0)[:, None]
-            fmap = feature_maps[b, v]  # (C, h, w)
-            val = (
-                fmap[:, y0, x0].T * (1 - ax) * (1 - ay)
-                + fmap[:, y0, x1].T * ax * (1 - ay)
-                + fmap[:, y1, x0].T * (1 - ax) * ay
-                + fmap[:, y1, x1].T * ax * ay
-            )  # (N, C)
-            out[b, v] = torch.where(ok[:, None], val, torch.zeros_like(val))
-    return out

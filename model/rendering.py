@@ -64,33 +64,3 @@ def volume_render(
         t_vals=t_vals,
         acc=weights.sum(dim=-1),
     )
-
-
-def volume_render_reference(
-    sigma: torch.Tensor,
-    rgb: torch.Tensor,
-    logits: torch.Tensor,
-    t_vals: torch.Tensor,
-    ray_norm: torch.Tensor,
-) -> RayOutputs:
-    """Slow, obvious reference of :func:`volume_render`: march every ray front to back, one sample at a time."""
-    n_samples = t_vals.shape[-1]
-    transmittance = torch.ones_like(t_vals[..., 0])  # (B, R)
-    weights = []
-    out_rgb = torch.zeros_like(rgb[..., 0, :])
-    out_logits = torch.zeros_like(logits[..., 0, :])
-    depth = torch.zeros_like(t_vals[..., 0])
-    for s in range(n_samples):
-        if s + 1 < n_samples:
-            delta = (t_vals[..., s + 1] - t_vals[..., s]) * ray_norm
-        else:
-            delta = torch.full_like(t_vals[..., s], LAST_DELTA)
-        alpha = 1.0 - torch.exp(-(delta * sigma[..., s].clamp(min=0)).clamp(max=MAX_OPTICAL_DEPTH))
-        w = torch.where(transmittance >= MIN_TRANSMITTANCE, transmittance * alpha, torch.zeros_like(alpha))
-        out_rgb = out_rgb + w[..., None] * rgb[..., s, :]
-        out_logits = out_logits + w[..., None] * logits[..., s, :]
-        depth = depth + w * t_vals[..., s]
-        weights.append(w)
-        transmittance = transmittance * (1.0 - alpha + 1e-10)
-    weights_t = torch.stack(weights, dim=-1)
-    return RayOutputs(out_rgb, out_logits, depth, weights_t, t_vals, weights_t.sum(dim=-1))

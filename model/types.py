@@ -1,6 +1,6 @@
 """Typed inputs and outputs of the model stage (dimension letters: see :mod:`viewseg.model`).
 
-All tensors are float32 unless stated; frames follow :mod:`viewseg.trajectories.camera` (Replica Z-up world in
+All tensors are float32 unless stated; frames follow :mod:`viewseg.core.camera` (Replica Z-up world in
 metres, OpenCV camera axes, pixel-corner convention, planar depth).
 """
 

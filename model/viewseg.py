@@ -3,7 +3,7 @@
 The module is stateless: poses and features go in as arguments on every call (no ``encode()`` that stores state).
 Hot path: all batch elements, source views, rays and samples go through single tensor operations (one bilinear
 gather for all views, one MLP call per pass); the only Python loops are over the two passes and the residual
-blocks. ``*_reference`` methods and functions are the slow, obvious versions the tests compare against.
+blocks. The slow, obvious versions the tests compare against are in ``tests/reference/``.
 """
 
 from __future__ import annotations
@@ -11,18 +11,13 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from viewseg.core.camera_torch import pixel_grid, rays_for_pixels, rotate_to_camera, world_to_camera
 from viewseg.model.config import ModelConfig
 from viewseg.model.encoder import FEATURE_STRIDE, SegmentationEncoder
 from viewseg.model.encoding import encoding_dim, point_encoding
+from viewseg.model.method import Method, TargetPrediction
 from viewseg.model.mlp import ResnetFC
-from viewseg.model.projection import (
-    project_to_grid,
-    rays_for_pixels,
-    rotate_to_camera,
-    sample_features,
-    sample_features_reference,
-    world_to_camera,
-)
+from viewseg.model.projection import project_to_grid, sample_features
 from viewseg.model.rendering import volume_render
 from viewseg.model.sampling import importance_samples, stratified_samples
 from viewseg.model.types import ImageResult, PointOutputs, RayOutputs, Rays, RenderResult, SourceFeatures
@@ -31,8 +26,11 @@ from viewseg.model.types import ImageResult, PointOutputs, RayOutputs, Rays, Ren
 _LatentMaps = dict[bool, tuple[torch.Tensor, torch.Tensor]]
 
 
-class ViewSeg(nn.Module):
+class ViewSeg(nn.Module, Method):
     """The ViewSeg model (Qian et al., CVPR 2022): DeepLabv3+ features -> semantic radiance field -> rendering."""
+
+    config_cls = ModelConfig
+    trains_on = "pairs"
 
     def __init__(self, cfg: ModelConfig):
         super().__init__()
@@ -89,7 +87,7 @@ class ViewSeg(nn.Module):
         if not self.cfg.use_viewdirs:
             return point_encoding(points_cam, None, self.cfg.num_freqs)
         b, v, n, _ = points_cam.shape
-        d_cam = rotate_to_camera(viewdirs, src_c2w)  # (B, V, R, 3)
+        d_cam = rotate_to_camera(viewdirs[:, None], src_c2w)  # (B, V, R, 3)
         d_cam = d_cam[:, :, :, None].expand(-1, -1, -1, n_samples, -1).reshape(b, v, n, 3)  # (B, V, R*S, 3)
         return point_encoding(points_cam, d_cam, self.cfg.num_freqs)
 
@@ -104,7 +102,7 @@ class ViewSeg(nn.Module):
         viewdirs: torch.Tensor,
     ) -> PointOutputs:
         b, r, s, _ = points.shape
-        points_cam = world_to_camera(points.reshape(b, r * s, 3), src_c2w)  # (B, V, R*S, 3)
+        points_cam = world_to_camera(points.reshape(b, 1, r * s, 3), src_c2w)  # (B, V, R*S, 3)
         _, grid, valid = project_to_grid(points_cam, src_K, feats.image_size)  # (B, V, R*S, 2), (B, V, R*S)
         maps, bias = latent
         z_terms = sample_features(maps, grid, valid, offset=bias)  # (B, V, R*S, L): lin_z terms incl. bias
@@ -129,35 +127,6 @@ class ViewSeg(nn.Module):
             fine: use the fine pass's implicit function.
         """
         return self._query(fine, self._latent_map(feats, fine), feats, src_K, src_c2w, points, viewdirs)
-
-    def query_points_reference(
-        self,
-        feats: SourceFeatures,
-        src_K: torch.Tensor,
-        src_c2w: torch.Tensor,
-        points: torch.Tensor,
-        viewdirs: torch.Tensor,
-        fine: bool = False,
-    ) -> PointOutputs:
-        """Slow reference of :meth:`query_points`: per-view loops with explicit inverses and bilinear weights, lin_z
-        applied to the sampled 256-d features directly (no projected maps)."""
-        b, r, s, _ = points.shape
-        v = src_c2w.shape[1]
-        pts = points.reshape(b, r * s, 3)
-        z = sample_features_reference(feats.features, pts, src_K, src_c2w, feats.image_size)  # (B, V, R*S, C)
-        enc = []
-        for j in range(v):
-            w2c = torch.linalg.inv(src_c2w[:, j])  # (B, 4, 4)
-            p_cam = torch.einsum("bij,bnj->bni", w2c[:, :3, :3], pts) + w2c[:, None, :3, 3]  # (B, R*S, 3)
-            d_cam = None
-            if self.cfg.use_viewdirs:
-                d_cam = torch.einsum("bij,brj->bri", w2c[:, :3, :3], viewdirs)  # (B, R, 3)
-                d_cam = d_cam[:, :, None].expand(-1, -1, s, -1).reshape(b, r * s, 3)
-            enc.append(point_encoding(p_cam, d_cam, self.cfg.num_freqs))
-        x = torch.stack(enc, dim=1)  # (B, V, R*S, d_in)
-        mlp = self.mlp(fine)
-        rgb, sigma, logits = mlp(x, mlp.latent_terms(z))
-        return PointOutputs(rgb.reshape(b, r, s, 3), sigma.reshape(b, r, s), logits.reshape(b, r, s, -1))
 
     # ---------------------------------------------------------------------------------------------- rendering
     def _render_pass(
@@ -211,7 +180,8 @@ class ViewSeg(nn.Module):
             feats: :meth:`encode` of the B x V source views.
             src_K: (B, V, 3, 3) source intrinsics at the encoder-input resolution ``feats.image_size``.
             src_c2w: (B, V, 4, 4) source ``c2w_opencv``.
-            rays: (B, R) rays, e.g. from :func:`rays_for_pixels`; target and source-view rays may be concatenated.
+            rays: (B, R) rays, e.g. ``Rays(*rays_for_pixels(...))`` (:mod:`viewseg.core.camera_torch`); target
+                and source-view rays may be concatenated.
             perturb: stratified jitter and random importance samples (training); False is deterministic.
         """
         _check_sources(feats, src_K, src_c2w, rays)
@@ -228,6 +198,20 @@ class ViewSeg(nn.Module):
         """``render_rays(encode(src_rgb), src_K, src_c2w, rays, perturb)``; src_rgb (B, V, 3, H, W) in [0, 1]."""
         return self.render_rays(self.encode(src_rgb), src_K, src_c2w, rays, perturb)
 
+    # ------------------------------------------------------------------ the method interface (viewseg.model.method)
+
+    def loss(self, batch) -> "LossTerms":
+        """The paper's loss (:func:`viewseg.model.losses.pair_loss`) of a batched PairSample."""
+        from viewseg.model.losses import pair_loss
+
+        return pair_loss(self, batch, self.cfg.semantic_weight)
+
+    def predict(self, sample, src_c2w: torch.Tensor, height: int, width: int) -> TargetPrediction:
+        """The target camera of ``sample`` rendered whole from its source views (:func:`render_image`)."""
+        out = render_image(self, sample.src_rgb, sample.src_K, src_c2w, sample.tgt_K, sample.tgt_c2w, height, width)
+        return TargetPrediction(out.semantic.cpu().numpy(), out.depth.float().cpu().numpy(),
+                                out.rgb.float().clamp(0, 1).cpu().numpy())
+
 
 def _check_sources(feats: SourceFeatures, src_K: torch.Tensor, src_c2w: torch.Tensor, rays: Rays) -> None:
     b, v = feats.features.shape[:2]
@@ -238,16 +222,6 @@ def _check_sources(feats: SourceFeatures, src_K: torch.Tensor, src_c2w: torch.Te
         )
     if rays.batch_size != b:
         raise ValueError(f"rays have batch size {rays.batch_size}, source features {b}")
-
-
-def pixel_grid(height: int, width: int, device: torch.device | str | None = None) -> torch.Tensor:
-    """(H * W, 2) pixel-centre coordinates (u, v) = (j + 0.5, i + 0.5), row-major (row i, column j)."""
-    v, u = torch.meshgrid(
-        torch.arange(height, device=device, dtype=torch.float32) + 0.5,
-        torch.arange(width, device=device, dtype=torch.float32) + 0.5,
-        indexing="ij",
-    )
-    return torch.stack([u, v], dim=-1).reshape(-1, 2)
 
 
 def render_image(
@@ -282,7 +256,7 @@ def render_image(
             dtype = feats.features.dtype
             src_K_b, src_c2w_b = src_K[None].to(device, dtype), src_c2w[None].to(device, dtype)  # (1, V, 3|4, 3|4)
             uv = pixel_grid(height, width, device)[None]  # (1, H*W, 2)
-            rays = rays_for_pixels(K_t[None].to(device, dtype), c2w_t[None].to(device, dtype), uv.to(dtype))
+            rays = Rays(*rays_for_pixels(K_t[None].to(device, dtype), c2w_t[None].to(device, dtype), uv.to(dtype)))
             _check_sources(feats, src_K_b, src_c2w_b, rays)
             latents = model._latent_maps(feats)
             parts = []

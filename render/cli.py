@@ -8,6 +8,7 @@ import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
+from viewseg.core.config import ConfigError, add_config_arguments, add_set_arguments, config_from_args
 from viewseg.render.dataset import RenderConfig, SceneRenderResult, render_scene
 
 
@@ -36,9 +37,19 @@ def parse_shard(text: str) -> tuple[int, int]:
     return i, n
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from viewseg.labelmaps import LABEL_SET_NAMES
+CONFIG_FLAGS = {
+    "--label-set": "label_set", "--views": "circle.num_views", "--width": "width", "--height": "height",
+    "--hfov": "hfov_deg", "--fx": "fx", "--fy": "fy", "--cx": "cx", "--cy": "cy", "--camera-height": "circle.height",
+    "--radius": "circle.radius", "--look": "circle.look", "--pitch-jitter": "circle.pitch_jitter_deg",
+    "--yaw-jitter": "circle.yaw_jitter_deg", "--pairs-per-scene": "pairs.num_targets", "--sources": "pairs.num_sources",
+    "--min-overlap": "pairs.min_overlap", "--min-translation": "pairs.min_translation",
+    "--min-rotation": "pairs.min_rotation_deg", "--seed": ("circle.seed", "pairs.seed"), "--backend": "backend",
+    "--float-depth": "float_depth", "--semantic-nerf": "semantic_nerf",
+}
+"""The options of ``viewseg-render`` generated from :class:`RenderConfig` fields (every other key: ``--set``)."""
 
+
+def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="viewseg-render",
         description="Render RGB, exact instance and class labels and planar depth along a circling-agent "
@@ -49,51 +60,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenes", nargs="+", metavar="SCENE_DIR",
                    help="Replica-format scene folders, or folders holding them (e.g. viewseg-synth's --out)")
     p.add_argument("--out", required=True, type=Path, help="dataset folder; one subfolder per scene")
-    p.add_argument("--label-set", default="nyu40", choices=LABEL_SET_NAMES, help="label set of semantic/ PNGs")
-    p.add_argument("--views", type=int, default=60, help="views per scene along the circling trajectory")
-    p.add_argument("--width", type=int, default=1024, help="image width in pixels")
-    p.add_argument("--height", type=int, default=768, help="image height in pixels")
-    p.add_argument("--hfov", type=float, default=60.0, help="horizontal field of view in degrees")
-    p.add_argument("--fx", type=float, default=None, help="focal length in pixels (overrides --hfov)")
-    p.add_argument("--fy", type=float, default=None, help="vertical focal length in pixels (default: fx)")
-    p.add_argument("--cx", type=float, default=None, help="principal point x in pixels (default: width/2)")
-    p.add_argument("--cy", type=float, default=None, help="principal point y in pixels (default: height/2)")
-    p.add_argument("--camera-height", type=float, default=1.5, help="camera height above the floor in metres")
-    p.add_argument("--radius", type=float, default=None, help="circle radius in metres (default: largest in free space)")
-    p.add_argument("--look", default="center", choices=("center", "outward", "along"),
-                   help="where cameras look: at the scene centre, away from it, or along the path")
-    p.add_argument("--pitch-jitter", type=float, default=0.0, help="uniform pitch jitter in +- degrees")
-    p.add_argument("--yaw-jitter", type=float, default=0.0, help="uniform yaw jitter in +- degrees")
-    p.add_argument("--pairs-per-scene", type=int, default=None, help="targets per scene (default: every eligible view)")
-    p.add_argument("--sources", type=int, default=4, help="source views per target")
-    p.add_argument("--min-overlap", type=float, default=0.10, help="minimum view-frustum overlap of a source")
-    p.add_argument("--min-translation", type=float, default=0.5, help="a source must be further than this (metres)")
-    p.add_argument("--min-rotation", type=float, default=30.0, help="a source must be rotated at least this (degrees)")
-    p.add_argument("--seed", type=int, default=0, help="seed of trajectory jitter and pair choice")
-    p.add_argument("--backend", default="pyrender", choices=("pyrender", "raycast"),
-                   help="pyrender: exact EGL rasteriser (GPU or Mesa llvmpipe); raycast: Open3D reference")
-    p.add_argument("--float-depth", action="store_true", help="also write float32 depth (depth_float/*.npy)")
-    p.add_argument("--semantic-nerf", action="store_true", help="also write Semantic-NeRF's layout (semantic_nerf/)")
+    add_config_arguments(p, RenderConfig, CONFIG_FLAGS)
     p.add_argument("--workers", type=int, default=1, help="worker processes (one scene each at a time)")
     p.add_argument("--shard", type=parse_shard, default=(0, 1), metavar="I/N",
                    help="render only scenes I, I+N, I+2N, ... of the sorted list (for job arrays)")
+    add_set_arguments(p, "circle.pitch_deg=-5", defaults=RenderConfig())
     return p
-
-
-def config_from_args(args) -> RenderConfig:
-    from viewseg.trajectories.circle import CircleConfig
-    from viewseg.trajectories.pairs import PairConfig
-
-    return RenderConfig(
-        label_set=args.label_set, width=args.width, height=args.height, hfov_deg=args.hfov,
-        fx=args.fx, fy=args.fy, cx=args.cx, cy=args.cy, backend=args.backend,
-        float_depth=args.float_depth, semantic_nerf=args.semantic_nerf,
-        circle=CircleConfig(num_views=args.views, height=args.camera_height, radius=args.radius, look=args.look,
-                            pitch_jitter_deg=args.pitch_jitter, yaw_jitter_deg=args.yaw_jitter, seed=args.seed),
-        pairs=PairConfig(min_overlap=args.min_overlap, min_translation=args.min_translation,
-                         min_rotation_deg=args.min_rotation, num_sources=args.sources,
-                         num_targets=args.pairs_per_scene, seed=args.seed),
-    )
 
 
 def _render_one(scene: Path, out: Path, cfg: RenderConfig, progress: bool) -> SceneRenderResult:
@@ -102,7 +74,11 @@ def _render_one(scene: Path, out: Path, cfg: RenderConfig, progress: bool) -> Sc
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    cfg = config_from_args(args)
+    try:
+        cfg = config_from_args(RenderConfig(), args)
+    except ConfigError as e:
+        print(f"viewseg-render: {e}", file=sys.stderr)
+        return 2
     scenes = find_scenes(args.scenes)
     i, n = args.shard
     scenes = scenes[i::n]

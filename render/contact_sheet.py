@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
+from viewseg.core.io import atomic_write
+from viewseg.data import images, layout
 from viewseg.labelmaps import colorize, get_label_set
-from viewseg.render import images
 
 
 def depth_colormap(depth_m: np.ndarray, near: float = 0.0, far: float = 10.0) -> np.ndarray:
@@ -40,19 +41,18 @@ def write_contact_sheet(dataset_scene: str | Path, png_path: str | Path, num_vie
     Depth is coloured linearly from 0 to ``far`` metres (default: the 99th percentile of the shown views' depth,
     rounded up to a whole metre), with a legend."""
     root = Path(dataset_scene)
-    manifest = json.loads((root / "manifest.json").read_text())
+    manifest = json.loads((root / layout.MANIFEST).read_text())
     ls = get_label_set(manifest["label_set"])
     n = manifest["num_views"]
     picks = np.linspace(0, n - 1, min(num_views, n)).round().astype(int)
-    names = [f"{i:06d}.png" for i in picks]
-    depths = [images.read_depth(root / "depth" / n, scale=manifest["depth_scale"]) for n in names]
+    depths = [images.read_depth(layout.view_file(root, "depth", i), scale=manifest["depth_scale"]) for i in picks]
     if far is None:
         hits = np.concatenate([d[d > 0] for d in depths])
         far = float(np.ceil(np.percentile(hits, 99))) if hits.size else 10.0
     rows, present = [], set()
-    for name, depth in zip(names, depths):
-        rgb = images.read_rgb(root / "rgb" / name)
-        sem = images.read_label8(root / "semantic" / name)
+    for i, depth in zip(picks, depths):
+        rgb = images.read_rgb(layout.view_file(root, "rgb", i))
+        sem = images.read_label8(layout.view_file(root, "semantic", i))
         present.update(np.unique(sem).tolist())
         row = np.concatenate([rgb, colorize(sem, ls), depth_colormap(depth, far=far)], axis=1)
         h = round(row.shape[0] * 3 * thumb_width / row.shape[1])
@@ -76,7 +76,6 @@ def write_contact_sheet(dataset_scene: str | Path, png_path: str | Path, num_vie
         d.rectangle([x0, y0, x0 + 10, y0 + 10], fill=tuple(int(v) for v in ls.palette[c]))
         d.text((x0 + 14, y0 - 1), ls.class_names[c], fill="black")
     png_path = Path(png_path)
-    tmp = png_path.with_name(f".{png_path.name}.tmp.png")
-    sheet.save(tmp)
-    tmp.replace(png_path)
+    with atomic_write(png_path) as f:
+        sheet.save(f, format="PNG")
     return png_path

@@ -13,7 +13,7 @@ surfaceless EGL on a plain CPU) and we draw into our own single-sample framebuff
 
 Culling is off (rooms are seen from inside) and blending is off. The projection maps OpenCV pixels directly
 (v down), so image row 0 is framebuffer row 0 and no flip is needed; fragment centres sit at pixel centres
-(j + 0.5, i + 0.5), the same rays as :func:`viewseg.trajectories.camera.pixel_rays`.
+(j + 0.5, i + 0.5), the same rays as :func:`viewseg.core.camera.pixel_rays`.
 
 Call :func:`set_egl_platform` (or set ``PYOPENGL_PLATFORM=egl`` yourself) before anything imports OpenGL.
 """
@@ -26,7 +26,7 @@ import os
 import numpy as np
 
 from viewseg.render.types import RenderedView, RenderMesh
-from viewseg.trajectories.camera import Intrinsics, invert_rigid
+from viewseg.core.camera import Intrinsics, invert_rigid
 
 _VERTEX_SHADER = """#version 330 core
 layout(location = 0) in vec3 position;   // world, metres

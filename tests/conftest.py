@@ -41,7 +41,8 @@ def tiny_dataset_dir(tiny_scenes_dir, tmp_path_factory):
 @pytest.fixture(scope="session")
 def tiny_run(tiny_dataset_dir, tmp_path_factory):
     """A cpu-tiny ViewSeg run folder trained for 2 steps on the tiny dataset (for evaluation tests)."""
-    from viewseg.train.config import apply_overrides, preset
+    from viewseg.core.config import apply_overrides
+    from viewseg.train.config import preset
     from viewseg.train.trainer import train
 
     cfg = preset("cpu-tiny")

@@ -7,15 +7,16 @@ import pytest
 import torch
 
 from viewseg.eval.baselines_cli import main as baselines_main
-from viewseg.eval.cloudseg import cloudseg_predict, lift_points, splat, splat_reference
+from viewseg.model.cloudseg import cloudseg_predict, lift_points, splat
 from viewseg.eval.compare import main as compare_main
-from viewseg.eval.metrics import NO_PREDICTION
-from viewseg.labelmaps import IGNORE_INDEX
-from viewseg.train.checkpoint import load_checkpoint
-from viewseg.train.data import ViewSegDataset
-from viewseg.train.seg2d import load_seg2d
-from viewseg.train.seg2d_cli import main as train2d_main
-from viewseg.trajectories.camera import Intrinsics, look_at_opencv
+from viewseg.labelmaps import IGNORE_INDEX, NO_PREDICTION
+from viewseg.model.checkpoint import load_checkpoint
+from viewseg.data.pairs import PairDataset
+from viewseg.model.registry import load_method
+from viewseg.train.cli import main_2d as train2d_main
+from viewseg.core.camera import Intrinsics, look_at_opencv
+
+from tests.reference.cloudseg import splat_reference
 
 K = Intrinsics.from_hfov(32, 24, 60.0).K
 
@@ -47,7 +48,7 @@ def test_nearest_point_wins_and_points_behind_are_dropped():
 
 
 def test_lifting_a_view_into_itself_reproduces_it(tiny_dataset_dir):
-    ds = ViewSegDataset(tiny_dataset_dir, image_size=(64, 48), rays_per_image=1, source_rays_per_image=0)
+    ds = PairDataset(tiny_dataset_dir, image_size=(64, 48), rays_per_image=1, source_rays_per_image=0)
     scene = ds.scenes[0]
     _, sem, depth, intr = ds.load_view(scene, 3)
     pts, labs = lift_points(sem[None], depth[None], intr.K[None], scene.c2w[3][None])
@@ -59,7 +60,7 @@ def test_lifting_a_view_into_itself_reproduces_it(tiny_dataset_dir):
 
 
 def test_true_labels_reproject_onto_the_target(tiny_dataset_dir):
-    ds = ViewSegDataset(tiny_dataset_dir, image_size=(64, 48), rays_per_image=1, source_rays_per_image=0)
+    ds = PairDataset(tiny_dataset_dir, image_size=(64, 48), rays_per_image=1, source_rays_per_image=0)
     agree, rel = [], []
     for i in range(4):
         s = ds.sample(i, include_full_target=True)
@@ -96,9 +97,9 @@ def test_seg2d_training_learns_and_resumes_exactly(seg2d_run, tmp_path):
     recs = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
     assert [r["step"] for r in recs] == [10, 20, 30, 40]
     assert recs[-1]["loss"] < 0.6 * recs[0]["loss"], recs
-    net, cfg = load_seg2d(out)
-    assert cfg["kind"] == "seg2d" and net.cfg.num_classes == 41
-    y = net.predict(torch.rand(2, 3, 48, 64))
+    net, cfg = load_method(out)
+    assert cfg["method"] == "seg2d" and net.cfg.num_classes == 41
+    y = net.segment(torch.rand(2, 3, 48, 64))
     assert y.logits.shape == (2, 41, 48, 64) and y.depth.shape == (2, 48, 64) and (y.depth > 0).all()
     split = tmp_path / "split"
     short = [a if a != str(out) else str(split) for a in args]
@@ -138,4 +139,4 @@ def test_baselines_and_compare_cli(seg2d_run, tiny_run, tiny_dataset_dir, tmp_pa
     assert compare_main([str(tmp_path / "vs"), f"b={tmp_path / 'vs2'}"]) == 2  # other pairs: not comparable
     assert "not comparable" in capsys.readouterr().err
     assert baselines_main([tiny_run, str(tiny_dataset_dir)]) == 2  # a ViewSeg checkpoint is not a 2D network
-    assert "not a 2D-network checkpoint" in capsys.readouterr().err
+    assert "holds a 'viewseg' model, which cannot be evaluated as 'cloudseg'" in capsys.readouterr().err

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from viewseg.eval.cli import main as eval_main
-from viewseg.render import images
+from viewseg.data import images
 
 
 def test_eval_writes_reports_and_predictions(tiny_run, tiny_dataset_dir, tmp_path, capsys):

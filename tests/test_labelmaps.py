@@ -214,7 +214,7 @@ def _info() -> SemanticInfo:
     return SemanticInfo(classes=classes, objects=objects, id_to_label=id_to_label)
 
 
-def _reference_classes(instance_image: np.ndarray, info: SemanticInfo, label_set: str) -> np.ndarray:
+def _reference_classes(instance_image: np.ndarray, info: SemanticInfo, label_set: str | lm.LabelSet) -> np.ndarray:
     """Slow, obvious per-pixel version of instance_to_class_table + classes_from_instances."""
     by_id = info.class_name_by_instance()
     out = np.empty(instance_image.shape, dtype=np.uint8)
@@ -306,3 +306,92 @@ def test_colorize():
         lm.colorize(np.array([[256]]), "nyu40")
     with pytest.raises(ValueError):
         lm.colorize(np.array([[-1]]), "nyu40")
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The registry and a new set defined by one record
+
+
+def test_registry_lists_every_set_once():
+    assert lm.LABEL_SET_NAMES == tuple(s.name for s in lm.LABEL_SETS) == ("replica", "nyu40", "nyu37", "nyu13")
+    for record in lm.LABEL_SETS:
+        assert lm.get_label_set(record.name) is record and lm.get_label_set(record) is record
+    assert [s.name for s in lm.LABEL_SETS if s.is_source] == ["replica"]  # the one set NYU-40 cannot reach
+    assert lm.NO_PREDICTION == -1 and lm.NO_PREDICTION != IGNORE
+
+
+def _toy_set() -> lm.LabelSet:
+    """wall / floor / other: one record and its table from NYU-40, nothing else."""
+    from_nyu40 = [IGNORE] + [2] * 40  # unlabeled -> ignore, every class -> other ...
+    from_nyu40[1], from_nyu40[2] = 0, 1  # ... but wall and floor
+    return lm.LabelSet(
+        name="toy3",
+        class_names=("wall", "floor", "other"),
+        from_nyu40=from_nyu40,
+        palette_from_nyu40={0: 1, 1: 2},  # NYU-40's wall and floor colours; "other" gets a generated one
+        stuff_names=("wall", "floor"),
+        description="wall, floor and everything else",
+    )
+
+
+def test_a_new_set_is_one_record_plus_its_table():
+    toy = lm.get_label_set(_toy_set())
+    assert toy.num_classes == 3 and toy.valid_ids == {0, 1, 2}
+    assert toy.stuff_ids == {0, 1} and toy.thing_ids == {2}
+    assert toy.to_nyu40 is None  # many NYU-40 ids -> "other": no way back
+    assert lm.nyu40_to(toy).tolist() == [IGNORE, 0, 1] + [2] * 38
+
+    # Replica names through NYU-40; pseudo-classes as NYU-40 has them.
+    assert [lm.class_id_of(n, toy) for n in ("wall", "floor", "ceiling", "bed", "anonymize_picture", "undefined")] \
+        == [0, 1, 2, 2, 2, IGNORE]
+    # Conversions into the set from every set with a way to NYU-40, none out of it.
+    t = lm.conversion_table("replica", toy)
+    assert (t[93], t[40], t[31], t[7], t[0], t[IGNORE]) == (0, 1, 2, 2, IGNORE, IGNORE)
+    t = lm.conversion_table("nyu37", toy)
+    assert (t[0], t[1], t[21], t[36], t[37]) == (0, 1, 2, 2, IGNORE)
+    assert lm.conversion_table(toy, toy)[:4].tolist() == [0, 1, 2, IGNORE]
+    with pytest.raises(ValueError, match="toy3"):
+        lm.conversion_table(toy, "nyu40")
+    with pytest.raises(ValueError, match="toy3"):
+        lm.conversion_table("nyu13", toy)
+
+    table = lm.instance_to_class_table(_info(), toy)
+    assert table.tolist() == [IGNORE, 0, 2, IGNORE, 2, IGNORE, IGNORE, 2, IGNORE, 2]
+    image = np.array([[0, 1, 2], [4, 5, 9]], dtype=np.int32)
+    np.testing.assert_array_equal(lm.classes_from_instances(image, table), _reference_classes(image, _info(), toy))
+
+    rgb = lm.colorize(np.array([[0, 1, 2, IGNORE]], dtype=np.uint8), toy)
+    nyu40 = lm.get_label_set("nyu40")
+    assert rgb[0, 0].tolist() == nyu40.palette[1].tolist() and rgb[0, 1].tolist() == nyu40.palette[2].tolist()
+    assert rgb[0, 3].tolist() == [0, 0, 0] and rgb[0, 2].tolist() not in (rgb[0, 0].tolist(), rgb[0, 1].tolist(),
+                                                                           [0, 0, 0])
+
+
+def test_a_one_to_one_table_gives_the_way_back():
+    from_nyu40 = [IGNORE] * 41
+    from_nyu40[1], from_nyu40[22] = 1, 2  # wall, ceiling; id 0 unused
+    ls = lm.LabelSet("wc", (lm.UNUSED_NAME, "wall", "ceiling"), from_nyu40=from_nyu40, stuff_names=("wall", "ceiling"))
+    assert ls.to_nyu40.tolist() == [0, 1, 22]
+    assert lm.conversion_table(ls, "nyu13")[:3].tolist() == [IGNORE, 12, 3]
+    assert lm.conversion_table(ls, "nyu37")[:3].tolist() == [IGNORE, 0, 21]
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (dict(from_nyu40=[IGNORE] + [3] * 40), "from_nyu40"),  # id 3 is not in the set
+        (dict(from_nyu40=[0] + [2] * 40), "unlabeled"),
+        (dict(from_nyu40=[IGNORE] * 40), "41 integer entries"),
+        (dict(stuff_names=("wall", "ceiling")), "stuff names"),
+        (dict(palette_from_nyu40={0: 41}), "palette_from_nyu40"),
+        (dict(palette_from_nyu40={0: 1, 1: 1}), "unique"),
+        (dict(from_nyu40=None), "exactly one"),
+        (dict(from_nyu40=None, to_nyu40=[1, 2, 40]), "Replica class names"),
+    ],
+)
+def test_bad_records_fail_naming_the_set_and_the_problem(change, message):
+    fields = {k: getattr(_toy_set(), k) for k in ("name", "class_names", "from_nyu40", "palette_from_nyu40",
+                                                    "stuff_names")}
+    with pytest.raises(ValueError, match=message) as e:
+        lm.LabelSet(**{**fields, **change})
+    assert "toy3" in str(e.value)

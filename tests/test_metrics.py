@@ -8,7 +8,6 @@ import pytest
 import torch
 
 from viewseg.eval.metrics import (
-    NO_PREDICTION,
     PACC_MACC_NOTE,
     DepthMetrics,
     SemanticMetrics,
@@ -17,7 +16,7 @@ from viewseg.eval.metrics import (
     markdown_row,
     markdown_table,
 )
-from viewseg.labelmaps import IGNORE_INDEX, get_label_set
+from viewseg.labelmaps import IGNORE_INDEX, NO_PREDICTION, get_label_set
 
 
 def pixels(pairs):

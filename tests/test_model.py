@@ -21,16 +21,17 @@ from viewseg.model import (
     importance_samples,
     positional_encoding,
     project_to_grid,
-    rays_for_pixels,
     render_image,
     sample_features,
-    sample_features_reference,
     stratified_samples,
     volume_render,
-    volume_render_reference,
-    world_to_camera,
 )
-from viewseg.trajectories.camera import Intrinsics, look_at_opencv, pixel_rays, project_points
+from viewseg.core.camera import Intrinsics, look_at_opencv, project_points
+from viewseg.core.camera_torch import rays_for_pixels, world_to_camera
+
+from tests.reference.projection import sample_features_reference
+from tests.reference.rendering import volume_render_reference
+from tests.reference.viewseg_query import query_points_reference
 
 SRC = Intrinsics.from_hfov(64, 48, 60.0)  # source views: 64x48 (divisible by 16)
 
@@ -107,27 +108,11 @@ def test_positional_encoding_layout_and_input_size():
 # ------------------------------------------------------------------------------------------ rays and projection
 
 
-def test_rays_for_pixels_agree_with_camera_pixel_rays():
-    intr = Intrinsics.from_hfov(32, 24, 70.0)
-    c2w = look_at_opencv((1.0, 2.0, 1.5), (3.0, -1.0, 0.5))
-    origin, dirs = pixel_rays(intr, c2w)  # (3,), (H, W, 3)
-    jj, ii = np.meshgrid(np.arange(32), np.arange(24))
-    uv = np.stack([jj + 0.5, ii + 0.5], axis=-1).reshape(1, -1, 2)
-    rays = rays_for_pixels(t32(intr.K)[None], t32(c2w)[None], t32(uv))
-    assert rays.origins.shape == rays.dirs.shape == (1, 32 * 24, 3)
-    np.testing.assert_allclose(rays.dirs[0].numpy(), dirs.reshape(-1, 3), atol=1e-5)
-    np.testing.assert_allclose(rays.origins[0].numpy(), np.broadcast_to(origin, (32 * 24, 3)), atol=1e-6)
-    # t is planar depth: the point at t = 2.5 on every ray is 2.5 m in front of the image plane
-    pts = rays.origins + 2.5 * rays.dirs
-    _, z = project_points(pts[0].numpy(), intr, c2w)
-    np.testing.assert_allclose(z, 2.5, atol=1e-5)
-
-
 def test_projection_agrees_with_camera_project_points():
     K, c2w = source_rig(2)
     rng = np.random.default_rng(0)
     pts = rng.uniform([-2, 0.5, 0], [2, 6, 3], size=(1, 200, 3))
-    uv, grid, valid = project_to_grid(world_to_camera(t32(pts), c2w[None]), K[None], (48, 64))
+    uv, grid, valid = project_to_grid(world_to_camera(t32(pts)[:, None], c2w[None]), K[None], (48, 64))
     assert uv.shape == grid.shape == (1, 2, 200, 2) and valid.shape == (1, 2, 200)
     for v in range(2):
         uv_ref, z_ref = project_points(pts[0], SRC, c2w[v].double().numpy())
@@ -158,7 +143,7 @@ def test_sampled_feature_at_a_projected_point_is_the_map_value_there():
     pts = (depth * d_cam) @ c2w[0, :3, :3].double().numpy().T + c2w[0, :3, 3].double().numpy()
     uv_ref, _ = project_points(pts, SRC, c2w[0].double().numpy())
     p = t32(pts)[None]
-    _, grid, valid = project_to_grid(world_to_camera(p, c2w[None]), K[None], (48, 64))
+    _, grid, valid = project_to_grid(world_to_camera(p[:, None], c2w[None]), K[None], (48, 64))
     assert valid.all()
     got = sample_features(fmap, grid, valid)[0, 0]  # (50, 2)
     np.testing.assert_allclose(got.numpy(), uv_ref, atol=2e-3)
@@ -179,7 +164,7 @@ def test_points_behind_the_camera_or_outside_the_image_get_zero_features():
         ]
     )
     world = cam_pts @ c2w[0, :3, :3].T + c2w[0, :3, 3]
-    _, grid, valid = project_to_grid(world_to_camera(world[None], c2w[None]), K[None], (48, 64))
+    _, grid, valid = project_to_grid(world_to_camera(world[None, None], c2w[None]), K[None], (48, 64))
     assert valid[0, 0].tolist() == [True, False, False, False, False]
     feats = sample_features(fmap, grid, valid)[0, 0]  # (5, 8)
     assert (feats[0] > 1).all() and (feats[1:] == 0).all()
@@ -198,7 +183,7 @@ def test_fast_feature_sampling_equals_grid_sample_and_the_loop_reference():
     K, c2w = K[None].repeat(2, 1, 1, 1), c2w[None].repeat(2, 1, 1, 1)  # (B=2, V=3)
     fmap = torch.randn(2, 3, 7, 12, 16)
     pts = torch.rand(2, 300, 3) * torch.tensor([6.0, 8.0, 3.0]) - torch.tensor([3.0, 1.0, 0.0])
-    _, grid, valid = project_to_grid(world_to_camera(pts, c2w), K, (48, 64))
+    _, grid, valid = project_to_grid(world_to_camera(pts[:, None], c2w), K, (48, 64))
     assert 0.2 < valid.float().mean() < 0.95
     fast = sample_features(fmap, grid, valid)  # (2, 3, 300, 7)
     gs = F.grid_sample(fmap.flatten(0, 1), grid.flatten(0, 1)[:, :, None], padding_mode="border", align_corners=False)
@@ -319,7 +304,7 @@ def test_fast_point_queries_equal_the_per_view_reference(quirk):
     vd = F.normalize(torch.randn(1, 9, 3, dtype=torch.float64), dim=-1)
     for fine in (False, True):
         fast = model.query_points(feats, K[None], c2w[None], pts, vd, fine=fine)
-        ref = model.query_points_reference(feats, K[None], c2w[None], pts, vd, fine=fine)
+        ref = query_points_reference(model, feats, K[None], c2w[None], pts, vd, fine=fine)
         assert fast.rgb.shape == (1, 9, 5, 3) and fast.sigma.shape == (1, 9, 5)
         assert fast.semantic_logits.shape == (1, 9, 5, 5)
         assert fast.sigma.abs().max() > 0.1  # not a trivial comparison
@@ -331,7 +316,7 @@ def test_render_shapes_and_units(tiny_model):
     torch.manual_seed(0)
     K, c2w = source_rig(2)
     uv = torch.rand(1, 20, 2) * torch.tensor([64.0, 48.0])
-    rays = Rays.cat([rays_for_pixels(K[None, 0], c2w[None, 0], uv), rays_for_pixels(K[None, 1], c2w[None, 1], uv)])
+    rays = Rays.cat([Rays(*rays_for_pixels(K[None, v], c2w[None, v], uv)) for v in range(2)])
     out = tiny_model(torch.rand(1, 2, 3, 48, 64), K[None], c2w[None], rays, perturb=True)
     assert out.final is out.fine
     for res, s in ((out.coarse, 16), (out.fine, 32)):
@@ -368,7 +353,7 @@ def test_rendered_depth_is_planar_not_ray_length(tiny_model):
 def test_released_quirk_uses_only_lin_in_lin_z_and_the_last_head_blocks():
     K, c2w = source_rig(2)
     uv = torch.rand(1, 8, 2) * torch.tensor([64.0, 48.0])
-    rays = rays_for_pixels(K[None, 0], c2w[None, 0], uv)
+    rays = Rays(*rays_for_pixels(K[None, 0], c2w[None, 0], uv))
     src = torch.rand(1, 2, 3, 48, 64)
     for quirk in (False, True):
         torch.manual_seed(0)
@@ -455,7 +440,8 @@ def test_gradients_reach_the_encoder_and_the_mlp():
     randomise_blocks(model)
     K, c2w = source_rig(2)
     uv = torch.rand(1, 16, 2) * torch.tensor([64.0, 48.0])
-    out = model(torch.rand(1, 2, 3, 48, 64), K[None], c2w[None], rays_for_pixels(K[None, 0], c2w[None, 0], uv))
+    rays = Rays(*rays_for_pixels(K[None, 0], c2w[None, 0], uv))
+    out = model(torch.rand(1, 2, 3, 48, 64), K[None], c2w[None], rays)
     loss = sum(F.mse_loss(o.rgb, torch.full_like(o.rgb, 0.3)) for o in (out.coarse, out.fine))
     labels = torch.zeros(16, dtype=torch.long)
     loss = loss + sum(F.cross_entropy(o.semantic_logits[0], labels) for o in (out.coarse, out.fine))
@@ -473,7 +459,7 @@ def test_twenty_steps_overfit_one_tiny_batch():
     K, c2w = source_rig(2)
     src = torch.rand(1, 2, 3, 48, 64)
     uv = torch.rand(1, 128, 2) * torch.tensor([64.0, 48.0])
-    rays = rays_for_pixels(K[None, 0], c2w[None, 0], uv)
+    rays = Rays(*rays_for_pixels(K[None, 0], c2w[None, 0], uv))
     target_rgb = torch.rand(1, 128, 3)
     target_cls = (uv[0, :, 0] > 32).long() + 2 * (uv[0, :, 1] > 24).long()  # 4 image quadrants
     opt = torch.optim.Adam(model.parameters(), lr=1e-3)

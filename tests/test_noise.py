@@ -14,10 +14,9 @@ from viewseg.trajectories.noise import (
     max_rotation_deg,
     perturb_batch,
     perturb_sources,
-    xyz_angles,
-    xyz_rotation,
 )
-from viewseg.trajectories.camera import look_at_opencv, rotation_angle_deg
+from viewseg.core.camera import look_at_opencv
+from viewseg.core.rotations import rotation_angle_deg, xyz_angles, xyz_rotation
 
 
 def source_cameras(n, seed=0):

@@ -5,16 +5,16 @@ import math
 import numpy as np
 import pytest
 
-from viewseg.trajectories.camera import Intrinsics, look_at_opencv, pixel_rays, rotation_angle_deg
+from viewseg.core.camera import Intrinsics, look_at_opencv, pixel_rays
+from viewseg.core.rotations import rotation_angle_deg
 from viewseg.trajectories.pairs import (
     Pair,
     PairConfig,
     frustum_overlap,
     pair_qualifies,
-    pairs_from_json,
-    pairs_to_json,
     select_pairs,
 )
+from viewseg.data.layout import pairs_from_json, pairs_to_json
 
 INTR = Intrinsics.from_hfov(128, 96, 60.0)
 EYE_Z = 1.5

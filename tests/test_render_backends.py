@@ -6,7 +6,7 @@ import pytest
 from viewseg.render import RenderMesh, make_renderer
 from viewseg.render.egl import opencv_projection
 from viewseg.scenes.types import Mesh
-from viewseg.trajectories.camera import Intrinsics, look_at_opencv, project_points
+from viewseg.core.camera import Intrinsics, look_at_opencv, project_points
 
 
 def box_quads(lo, hi, n):

@@ -7,14 +7,16 @@ import numpy as np
 import pytest
 
 from viewseg.labelmaps import get_label_set, instance_to_class_table
-from viewseg.render import images
+from viewseg.data import images
 from viewseg.render.cli import main as render_main
-from viewseg.render.dataset import DatasetError, RenderConfig, render_scene
+from viewseg.data.writer import DatasetError
+from viewseg.render.dataset import RenderConfig, render_scene
 from viewseg.scenes.errors import SceneFormatError
 from viewseg.scenes.replica_io import read_semantic_info
-from viewseg.trajectories.camera import Intrinsics, c2w_gl_to_opencv
+from viewseg.core.camera import Intrinsics, c2w_gl_to_opencv
 from viewseg.trajectories.circle import CircleConfig
-from viewseg.trajectories.pairs import PairConfig, pairs_from_json
+from viewseg.data.layout import pairs_from_json
+from viewseg.trajectories.pairs import PairConfig
 
 SMALL = dict(width=96, height=72, circle=CircleConfig(num_views=10), pairs=PairConfig())
 

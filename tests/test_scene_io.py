@@ -26,8 +26,7 @@ from viewseg.scenes import (
     write_replica_scene,
     write_semantic_info,
 )
-from viewseg.scenes import ply as ply_module
-from viewseg.scenes import replica_io
+from viewseg.core import io as core_io
 
 # ----------------------------------------------------------------------------------------------- fixtures
 
@@ -334,19 +333,12 @@ def test_missing_ply_raises_scene_format_error(tmp_path):
 
 
 def _crash_midway(monkeypatch):
-    """Make every write path emit half of its second block, then fail like a full disk."""
-    calls = {"n": 0}
-    real = ply_module._write_block
+    """Make every atomic write fail like a full disk once its data went to the temporary file."""
 
-    def broken(f, data):
-        calls["n"] += 1
-        if calls["n"] >= 2 or len(data) > 1000:
-            real(f, data[: len(data) // 2])
-            raise OSError(28, "No space left on device")
-        real(f, data)
+    def broken(fd):
+        raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(ply_module, "_write_block", broken)
-    monkeypatch.setattr(replica_io, "_write_block", broken)
+    monkeypatch.setattr(core_io.os, "fsync", broken)
 
 
 def test_crash_during_write_ply_leaves_no_file(tmp_path, monkeypatch):

@@ -23,30 +23,23 @@ if importlib.util.find_spec("triton"):
 
 from viewseg.labelmaps import IGNORE_INDEX, get_label_set, nyu40_to
 from viewseg.model import RayOutputs, RenderResult, ViewSeg
-from viewseg.render import images
-from viewseg.train import (
-    PRESETS,
-    ConfigError,
-    DatasetFolderError,
-    ViewSegDataset,
-    apply_overrides,
-    collate_pairs,
-    config_from_yaml,
-    config_to_yaml,
-    load_checkpoint,
-    load_for_finetune,
-    masked_cross_entropy,
-    preset,
-    train,
-    viewseg_loss,
-)
-from viewseg.train.checkpoint import CheckpointError, save_checkpoint
+from viewseg.data import images
+from viewseg.model.checkpoint import load_checkpoint, load_for_finetune
+from viewseg.model.losses import make_rays, masked_cross_entropy, viewseg_loss
+from viewseg.train import PRESETS, preset, train
+from viewseg.data.layout import DatasetFolderError
+from viewseg.data.pairs import PairDataset, collate_pairs
+from viewseg.model.checkpoint import CheckpointError, save_checkpoint
 from viewseg.train.cli import build_parser
 from viewseg.train.cli import main as train_main
-from viewseg.train.config import config_keys, field_docs, validate
-from viewseg.train.trainer import ResumableSampler, camera_noise, make_rays, noisy_sources
+from viewseg.core.config import (ConfigError, apply_overrides, config_from_yaml, config_keys, config_to_yaml,
+                                 field_docs)
+from viewseg.train.config import TrainConfig, run_config_from_yaml, validate
+from viewseg.train.batches import ResumableSampler
+from viewseg.train.trainer import camera_noise, noisy_sources
 from viewseg.trajectories.noise import CameraNoise, max_rotation_deg, perturb_sources
-from viewseg.trajectories.camera import Intrinsics, project_points, rotation_angle_deg
+from viewseg.core.camera import Intrinsics, project_points
+from viewseg.core.rotations import rotation_angle_deg
 
 ONE_THREAD = ["--set", "cpu_threads=1"]
 
@@ -62,7 +55,7 @@ def tiny_cfg(data, out, **optim):
 
 
 def test_item_shapes_and_ground_truth(tiny_dataset_dir):
-    ds = ViewSegDataset(tiny_dataset_dir, image_size=(32, 24), rays_per_image=50, source_rays_per_image=7,
+    ds = PairDataset(tiny_dataset_dir, image_size=(32, 24), rays_per_image=50, source_rays_per_image=7,
                         seed=3, include_full_target=True)
     assert len(ds) == sum(len(json.loads((s / "pairs.json").read_text())["pairs"])
                           for s in tiny_dataset_dir.iterdir())
@@ -90,15 +83,15 @@ def test_item_shapes_and_ground_truth(tiny_dataset_dir):
     # seeded by (seed, epoch, index): reproducible, and new pixels every epoch
     assert torch.equal(ds.sample(1).tgt_uv, it.tgt_uv) and torch.equal(ds.sample(1).src_uv, it.src_uv)
     assert not torch.equal(ds.sample(1, epoch=1).tgt_uv, it.tgt_uv)
-    assert ViewSegDataset(tiny_dataset_dir, image_size=(32, 24), rays_per_image=50)[1].tgt_rgb_full is None
+    assert PairDataset(tiny_dataset_dir, image_size=(32, 24), rays_per_image=50)[1].tgt_rgb_full is None
     b = collate_pairs([ds[0], ds[1], ds[2]])
     assert b.src_rgb.shape == (3, V, 3, 24, 32) and b.tgt_sem.shape == (3, 50) and b.src_uv.shape == (3, 28, 2)
     assert len(b.scene) == 3 and b.tgt_sem_full.shape == (3, 24, 32)
 
 
 def test_resize_keeps_geometry_and_nearest_labels(tiny_dataset_dir):
-    native = ViewSegDataset(tiny_dataset_dir, rays_per_image=8, include_full_target=True)
-    half = ViewSegDataset(tiny_dataset_dir, image_size=(32, 24), rays_per_image=8, include_full_target=True)
+    native = PairDataset(tiny_dataset_dir, rays_per_image=8, include_full_target=True)
+    half = PairDataset(tiny_dataset_dir, image_size=(32, 24), rays_per_image=8, include_full_target=True)
     a, b = native.sample(0), half.sample(0)
     assert (native.width, native.height) == (64, 48)
     # a 3D point on the target's surface lands on the same relative pixel position at both resolutions
@@ -124,8 +117,8 @@ def test_resize_keeps_geometry_and_nearest_labels(tiny_dataset_dir):
 
 
 def test_label_set_chosen_at_load(tiny_dataset_dir):
-    n40 = ViewSegDataset(tiny_dataset_dir, label_set="nyu40", rays_per_image=8, include_full_target=True)
-    n13 = ViewSegDataset(tiny_dataset_dir, label_set="nyu13", rays_per_image=8, include_full_target=True)
+    n40 = PairDataset(tiny_dataset_dir, label_set="nyu40", rays_per_image=8, include_full_target=True)
+    n13 = PairDataset(tiny_dataset_dir, label_set="nyu13", rays_per_image=8, include_full_target=True)
     assert (n40.num_classes, n13.num_classes) == (41, 14)
     sem40 = np.concatenate([n40.sample(k).tgt_sem_full.numpy().ravel() for k in range(4)])
     sem13 = np.concatenate([n13.sample(k).tgt_sem_full.numpy().ravel() for k in range(4)])
@@ -143,18 +136,18 @@ def test_scene_folder_errors(tiny_dataset_dir, tmp_path):
     shutil.copytree(tiny_dataset_dir, root)
     scene = sorted(p for p in root.iterdir())[0]
     with pytest.raises(DatasetFolderError, match="no_such_scene"):
-        ViewSegDataset(root, scenes=["no_such_scene"])
+        PairDataset(root, scenes=["no_such_scene"])
     manifest = json.loads((scene / "manifest.json").read_text())
     (scene / "manifest.json").write_text(json.dumps({**manifest, "state": "rendering"}))
     with pytest.raises(DatasetFolderError, match=re.escape(str(scene)) + ".*not complete"):
-        ViewSegDataset(root)
+        PairDataset(root)
     (scene / "manifest.json").write_text(json.dumps(manifest))
     (scene / "pairs.json").unlink()
     with pytest.raises(DatasetFolderError, match=re.escape(f"{scene}: no pairs.json")):
-        ViewSegDataset(root, scenes=[scene.name])
+        PairDataset(root, scenes=[scene.name])
     with pytest.raises(DatasetFolderError, match="no scene folder"):
-        ViewSegDataset(tmp_path / "ds" / scene.name / "rgb")
-    assert len(ViewSegDataset(root, scenes=[sorted(root.iterdir())[1].name])) > 0  # the other scene still loads
+        PairDataset(tmp_path / "ds" / scene.name / "rgb")
+    assert len(PairDataset(root, scenes=[sorted(root.iterdir())[1].name])) > 0  # the other scene still loads
 
 
 def test_sampler_shards_and_resumes():
@@ -235,7 +228,7 @@ def test_config_yaml_round_trip_and_overrides():
     for name in PRESETS:
         cfg = preset(name)
         validate(cfg)
-        assert config_from_yaml(config_to_yaml(cfg)) == cfg
+        assert run_config_from_yaml(config_to_yaml(cfg)) == cfg
     cfg = apply_overrides(preset("cpu-small"), ["optim.lr=1e-4", "model.n_fine=0", "model.encoder_weights=null",
                                                 "data.scenes=[a, b]", "amp=false", "data.root=/x/1e5"])
     assert cfg.optim.lr == 1e-4 and isinstance(cfg.optim.lr, float) and cfg.model.n_fine == 0
@@ -253,7 +246,7 @@ def test_config_yaml_round_trip_and_overrides():
     with pytest.raises(ConfigError, match="model: backbone must be one of"):
         apply_overrides(cfg, ["model.backbone=vgg"])  # ModelConfig's own check, named
     with pytest.raises(ConfigError, match="unknown config key.*optim.bogus"):
-        config_from_yaml(config_to_yaml(cfg).replace("  lr:", "  bogus: 1\n  lr:"))
+        run_config_from_yaml(config_to_yaml(cfg).replace("  lr:", "  bogus: 1\n  lr:"))
     with pytest.raises(ConfigError, match="model.num_classes=14"):
         validate(apply_overrides(cfg, ["data.label_set=nyu13"]))
     with pytest.raises(ConfigError, match="multiples of 16"):
@@ -265,13 +258,13 @@ def test_cli_help_and_print_config(capsys, tmp_path):
     for opt in ("--data", "--scenes", "--out", "--preset", "--steps", "--resume", "--init-from", "--set"):
         assert opt in help_text
     assert all(name in help_text for name in PRESETS) and "optim.lr" in help_text
-    docs = field_docs()  # --help-config: every config key has the docstring under its field
-    assert set(docs) == set(config_keys()) and all(docs.values())
+    docs = field_docs(TrainConfig)  # --help-config: every config key has the docstring under its field
+    assert set(docs) == set(config_keys(TrainConfig)) and all(docs.values())
     assert train_main(["--out", str(tmp_path), "--help-config"]) == 0
     assert "optim.lr = 0.0005  (float)" in capsys.readouterr().out
     assert train_main(["--data", "D", "--out", str(tmp_path), "--preset", "paper", "--steps", "7",
                        "--set", "optim.lr=1e-4", "--print-config"]) == 0
-    cfg = config_from_yaml(capsys.readouterr().out)
+    cfg = run_config_from_yaml(capsys.readouterr().out)
     assert cfg.optim.steps == 7 and cfg.optim.lr == 1e-4 and cfg.model.backbone == "resnet50"
     assert cfg.data.root == "D" and cfg.out_dir == str(tmp_path)
     assert train_main(["--data", "D", "--out", str(tmp_path), "--set", "optim.nope=1"]) == 2
@@ -299,7 +292,7 @@ def test_every_preset_trains_two_steps(name, tiny_dataset_dir, tmp_path):
                      "--no-progress", "--set", "optim.log_every=1", *ONE_THREAD, *sets])
     print(f"preset {name}: 2 steps in {time.perf_counter() - t0:.1f} s")
     assert rc == 0
-    cfg = config_from_yaml((out / "config.yaml").read_text())
+    cfg = run_config_from_yaml((out / "config.yaml").read_text())
     assert cfg.preset == name and cfg.optim.steps == 2
     if name == "paper":
         assert cfg.model.backbone == "resnet50" and cfg.model == dataclasses.replace(
@@ -308,7 +301,10 @@ def test_every_preset_trains_two_steps(name, tiny_dataset_dir, tmp_path):
         assert cfg.model == PRESETS[name].model and cfg.data.width == PRESETS[name].data.width
     records = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert [r["step"] for r in records] == [1, 2]
-    assert all(np.isfinite(r["loss"]) and r["rays_per_s"] > 0 and "coarse_sem_source" in r for r in records)
+    if cfg.method == "viewseg":
+        assert all(np.isfinite(r["loss"]) and r["rays_per_s"] > 0 and "coarse_sem_source" in r for r in records)
+    else:  # the 2D network: single views, its own loss terms
+        assert all(np.isfinite(r["loss"]) and {"ce", "depth_l1"} <= set(r) for r in records)
     ck = load_checkpoint(out / "checkpoints" / "last.ckpt")
     assert ck.step == 2 and ck.config == dataclasses.asdict(cfg)
     assert list((out / "logs").glob("events.out.tfevents.*"))
@@ -319,7 +315,7 @@ def test_every_preset_trains_two_steps(name, tiny_dataset_dir, tmp_path):
 
 
 def test_rays_concatenate_target_then_source(tiny_dataset_dir):
-    ds = ViewSegDataset(tiny_dataset_dir, image_size=(64, 48), rays_per_image=6, source_rays_per_image=3)
+    ds = PairDataset(tiny_dataset_dir, image_size=(64, 48), rays_per_image=6, source_rays_per_image=3)
     b = collate_pairs([ds[0], ds[1]])
     rays = make_rays(b)
     assert rays.origins.shape == (2, 6 + 12, 3)
@@ -365,7 +361,7 @@ def test_resume_is_bitwise_identical(resumed_runs):
 
 
 def test_noisy_sources_perturb_only_source_rotations(tiny_dataset_dir):
-    ds = ViewSegDataset(tiny_dataset_dir, image_size=(64, 48), rays_per_image=6, source_rays_per_image=3)
+    ds = PairDataset(tiny_dataset_dir, image_size=(64, 48), rays_per_image=6, source_rays_per_image=3)
     b = collate_pairs([ds[0], ds[1]])
     noise = CameraNoise(10.0, 0.0, seed=3)
     n1, n2 = noisy_sources(b, noise, step=5), noisy_sources(b, noise, step=5)
@@ -387,7 +383,7 @@ def test_camera_noise_reaches_training(tiny_dataset_dir, tmp_path):
               "--set", "optim.preview_every=0", "--set", "optim.log_every=1"]
     assert train_main([*common, "--out", str(tmp_path / "clean")]) == 0
     assert train_main([*common, "--out", str(tmp_path / "noisy"), "--camera-noise-deg", "10"]) == 0
-    cfg = config_from_yaml((tmp_path / "noisy" / "config.yaml").read_text())
+    cfg = run_config_from_yaml((tmp_path / "noisy" / "config.yaml").read_text())
     assert cfg.data.camera_noise_deg == 10.0 and camera_noise(cfg) == CameraNoise(10.0, 0.0, cfg.optim.seed)
     loss = {r: json.loads((tmp_path / r / "metrics.jsonl").read_text().splitlines()[0])["loss"] for r in ("clean", "noisy")}
     assert loss["clean"] != loss["noisy"]  # same data, pixels and init: only the source poses differ
@@ -436,7 +432,7 @@ def test_checkpoint_round_trip_keeps_everything(tmp_path):
     opt = torch.optim.Adam(m.parameters(), lr=1e-3)
     sum(p.sum() for p in m.parameters()).backward()
     opt.step()
-    from viewseg.train.checkpoint import capture_rng, restore_rng
+    from viewseg.model.checkpoint import capture_rng, restore_rng
 
     rng = capture_rng()
     path = save_checkpoint(tmp_path / "c.ckpt", model_state=m.state_dict(), optimizer_state=opt.state_dict(),
@@ -471,8 +467,8 @@ def test_training_loss_halves_on_one_scene(tiny_dataset_dir, tmp_path):
 
 
 def test_sources_at_their_own_resolution(tiny_dataset_dir):
-    same = ViewSegDataset(tiny_dataset_dir, image_size=(32, 16), rays_per_image=4, source_rays_per_image=2)
-    big = ViewSegDataset(tiny_dataset_dir, image_size=(32, 16), rays_per_image=4, source_rays_per_image=2,
+    same = PairDataset(tiny_dataset_dir, image_size=(32, 16), rays_per_image=4, source_rays_per_image=2)
+    big = PairDataset(tiny_dataset_dir, image_size=(32, 16), rays_per_image=4, source_rays_per_image=2,
                          source_size=(64, 48), include_full_target=True)
     a, b = same.sample(0), big.sample(0)
     assert a.src_rgb.shape[-2:] == (16, 32) and b.src_rgb.shape[-2:] == (48, 64)

@@ -9,7 +9,7 @@ import textwrap
 import safetensors.torch
 import torch
 
-from viewseg.train import load_checkpoint
+from viewseg.model.checkpoint import load_checkpoint
 
 # Runs in each torchrun process: trains cpu-tiny for 2 steps, then saves this rank's parameters (the trainer itself
 # writes only from rank 0) and the pairs its shard holds.
@@ -17,8 +17,8 @@ WORKER = textwrap.dedent("""
     import json, os, sys
     import safetensors.torch
     from viewseg.train import preset, train
-    from viewseg.train.data import ViewSegDataset
-    from viewseg.train.trainer import ResumableSampler
+    from viewseg.data.pairs import PairDataset
+    from viewseg.train.batches import ResumableSampler
 
     data, out = sys.argv[1], sys.argv[2]
     cfg = preset("cpu-tiny")
@@ -28,7 +28,7 @@ WORKER = textwrap.dedent("""
     rank = int(os.environ["RANK"])
     params = {k: v.detach().contiguous() for k, v in result.model.named_parameters()}
     safetensors.torch.save_file(params, os.path.join(out, f"rank{rank}.safetensors"))
-    shard = list(ResumableSampler(ViewSegDataset(data), 1, int(os.environ["WORLD_SIZE"]), rank, cfg.optim.seed))
+    shard = list(ResumableSampler(PairDataset(data), 1, int(os.environ["WORLD_SIZE"]), rank, cfg.optim.seed))
     with open(os.path.join(out, f"rank{rank}.json"), "w") as f:
         json.dump({"shard": shard, "loss": [r["loss"] for r in result.history]}, f)
 """)

@@ -12,7 +12,7 @@ import pytest
 
 from viewseg.render.types import RenderMesh
 from viewseg.scenes.types import Mesh
-from viewseg.trajectories.camera import Intrinsics, look_at_opencv
+from viewseg.core.camera import Intrinsics, look_at_opencv
 from viewseg.trajectories.circle import CircleConfig, FreeSpace, Trajectory, circle_trajectory, yaw_pitch_c2w
 
 INTR = Intrinsics.from_hfov(1024, 768, 60.0)

@@ -23,14 +23,16 @@ from viewseg.eval.pointcloud import (
 from viewseg.eval.video import pick_frames, scene_pairs, trajectory_video
 from viewseg.eval.visualize_cli import figures_main, pointcloud_main, video_main
 from viewseg.labelmaps import colorize, get_label_set
-from viewseg.trajectories.camera import Intrinsics, project_points
+from viewseg.core.camera import Intrinsics, project_points
+
+from tests.reference.viewseg_query import query_points_reference
 
 
 @pytest.fixture(scope="module")
 def model_and_data(tiny_run, tiny_dataset_dir):
     from viewseg.eval.evaluate import eval_dataset, load_model
 
-    from viewseg.train.checkpoint import resolve_checkpoint
+    from viewseg.model.checkpoint import resolve_checkpoint
 
     model, cfg = load_model(resolve_checkpoint(tiny_run), "cpu")
     return model, eval_dataset(tiny_dataset_dir, cfg, size=(32, 16))  # small renders: 512 rays per image
@@ -97,8 +99,8 @@ def test_paper_figure_layout_panels_and_legends():
 
 
 def test_figures_cli_on_saved_predictions(tiny_run, tiny_dataset_dir, tmp_path, capsys):
-    from viewseg.render import images
-    from viewseg.train.data import ViewSegDataset
+    from viewseg.data import images
+    from viewseg.data.pairs import PairDataset
 
     pred = tmp_path / "pred"  # predictions at 32x16, below the dataset's 64x48
     assert eval_main([str(tiny_run), str(tiny_dataset_dir), "--max-pairs", "2", "--out", str(tmp_path / "rep"),
@@ -121,7 +123,7 @@ def test_figures_cli_on_saved_predictions(tiny_run, tiny_dataset_dir, tmp_path, 
         left, top, _, _ = lay.box(k)
         return a[top:top + 2 * h:2, left:left + 2 * w:2]
 
-    ds = ViewSegDataset(tiny_dataset_dir, scenes=[p0["scene"]], image_size=(w, h))
+    ds = PairDataset(tiny_dataset_dir, scenes=[p0["scene"]], image_size=(w, h))
     scene = ds.scenes[0]
     for k, view in enumerate([*p0["sources"], p0["target"]]):  # the pair's own views, at the predictions' size
         assert (panel(k) == fg.as_uint8(ds.load_view(scene, view)[0])).all()
@@ -231,8 +233,8 @@ def test_chunked_field_query_matches_one_query(model_and_data):
         K, c2w = s.src_K[None], s.src_c2w[None]
         sig_a, log_a = query_field(model, feats, K, c2w, pts, dirs, chunk=5)
         sig_b, log_b = query_field(model, feats, K, c2w, pts, dirs, chunk=1000)
-        ref = model.query_points_reference(feats, K, c2w, torch.as_tensor(pts, dtype=torch.float32)[None, :, None],
-                                           torch.as_tensor(dirs, dtype=torch.float32)[None], fine=model.cfg.n_fine > 0)
+        ref = query_points_reference(model, feats, K, c2w, torch.as_tensor(pts, dtype=torch.float32)[None, :, None],
+                                     torch.as_tensor(dirs, dtype=torch.float32)[None], fine=model.cfg.n_fine > 0)
     assert sig_a.shape == (37,) and log_a.shape == (37, model.cfg.num_classes)
     assert np.allclose(sig_a, sig_b, atol=1e-5) and np.allclose(log_a, log_b, atol=1e-5)
     assert np.allclose(sig_a, ref.sigma[0, :, 0].numpy(), atol=1e-4, rtol=1e-4)

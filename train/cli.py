@@ -1,7 +1,12 @@
-"""``viewseg-train``: train ViewSeg on a dataset rendered by viewseg-render (see :mod:`viewseg.train.trainer`).
+"""``viewseg-train`` and ``viewseg-train-2d``: train a method on a dataset rendered by viewseg-render.
+
+Both commands are one (:data:`COMMANDS`): ``viewseg-train-2d`` is ``viewseg-train --preset seg2d`` (the baselines'
+2D network) with its own option names. See :mod:`viewseg.train.trainer`.
 
 The only place of the training stage that reads configuration: preset -> (run folder's config.yaml when
-resuming) -> ``--data`` / ``--scenes`` / ``--out`` / ``--steps`` -> ``--set KEY=VALUE`` overrides, in that order.
+resuming) -> ``--data`` / ``--out`` -> the options generated from config fields (``--scenes``, ``--steps``,
+``--camera-noise-deg``: :data:`CONFIG_FLAGS`) -> ``--set KEY=VALUE`` overrides, in that order
+(:mod:`viewseg.core.config`).
 """
 
 from __future__ import annotations
@@ -11,40 +16,67 @@ import sys
 import textwrap
 from pathlib import Path
 
-from .config import (PRESET_HELP, PRESETS, ConfigError, apply_overrides, config_from_yaml, config_keys,
-                     config_to_yaml, field_docs, preset)
+from viewseg.core.config import (ConfigError, add_config_arguments, add_set_arguments, apply_overrides,
+                                 config_from_args, config_keys, config_to_yaml, describe_config)
 
+from .config import PRESET_HELP, PRESETS, preset, run_config_from_yaml
 
-def build_parser() -> argparse.ArgumentParser:
-    presets = "\n".join(f"  {name:10s} {PRESET_HELP[name]}" for name in PRESETS)
-    p = argparse.ArgumentParser(
-        prog="viewseg-train",
-        description=textwrap.fill(
-            "Train ViewSeg (novel-view semantic segmentation) on source-target pairs rendered by viewseg-render. "
-            "One run folder (--out) holds config.yaml, checkpoints/ (last.ckpt, step_*.ckpt), logs/ (TensorBoard), "
-            "metrics.jsonl and previews/. Multi-GPU / multi-node: launch with torchrun (one process per GPU; "
-            "DistributedDataParallel, only rank 0 writes).", 100),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog=f"presets:\n{presets}\n\nconfig keys for --set (--help-config explains each):\n"
-               + textwrap.fill(", ".join(config_keys()), 100, initial_indent="  ", subsequent_indent="  ")
-               + "\n\nexamples:\n  viewseg-train --data out/dataset --out runs/demo --preset cpu-small\n"
+CONFIG_FLAGS = {"--scenes": "data.scenes", "--steps": "optim.steps", "--camera-noise-deg": "data.camera_noise_deg"}
+"""The options of ``viewseg-train`` generated from config fields (every other key: ``--set``)."""
+
+SEG2D_FLAGS = {"--scenes": "data.scenes", "--backbone": "model.backbone", "--encoder-weights": "model.encoder_weights",
+               "--label-set": "data.label_set", "--width": "data.width", "--height": "data.height",
+               "--steps": "optim.steps", "--batch-size": "optim.batch_size", "--lr": "optim.lr",
+               "--depth-weight": "model.depth_weight", "--seed": "optim.seed",
+               "--checkpoint-every": "optim.checkpoint_every", "--device": "device", "--threads": "cpu_threads"}
+"""The options of ``viewseg-train-2d`` (its earlier option names), generated from the seg2d run config's fields."""
+
+COMMANDS = {
+    "viewseg-train": dict(
+        preset="cpu-small", flags=CONFIG_FLAGS,
+        description="Train a method on a dataset rendered by viewseg-render: ViewSeg (novel-view semantic "
+                    "segmentation, the default presets) on source-target pairs, or the baselines' 2D network "
+                    "(--preset seg2d) on single views. One run folder (--out) holds config.yaml, checkpoints/ "
+                    "(last.ckpt, step_*.ckpt), logs/ (TensorBoard), metrics.jsonl and previews/. Multi-GPU / "
+                    "multi-node: launch with torchrun (one process per GPU; DistributedDataParallel, only rank 0 "
+                    "writes).",
+        examples="  viewseg-train --data out/dataset --out runs/demo --preset cpu-small\n"
                  "  viewseg-train --data out/dataset --out runs/demo --resume --steps 4000\n"
                  "  viewseg-train --data out/replica --out runs/ft --preset paper --init-from runs/hypersim "
                  "--set data.label_set=nyu13 --set model.num_classes=14\n"
-                 "  torchrun --nproc_per_node 8 -m viewseg.train.cli --data DIR --out RUN --preset paper",
+                 "  torchrun --nproc_per_node 8 -m viewseg.train.cli --data DIR --out RUN --preset paper"),
+    "viewseg-train-2d": dict(
+        preset="seg2d", flags=SEG2D_FLAGS,
+        description="Train the 2D network of the baselines (the ViewSeg encoder, DeepLabv3+, with a classifier and "
+                    "a metric depth head) on every rendered view of the training scenes: the same trainer as "
+                    "viewseg-train --preset seg2d. viewseg-baselines uses it for the CloudSeg-style baseline "
+                    "(source views lifted to 3D) and the target-view oracle. The class count follows --label-set.",
+        examples="  viewseg-train-2d --data out/dataset --scenes synth_000 synth_001 --out runs/seg2d"),
+}
+"""The two training commands: default preset, generated options, help text."""
+
+
+def build_parser(prog: str = "viewseg-train") -> argparse.ArgumentParser:
+    cmd = COMMANDS[prog]
+    presets = "\n".join(f"  {name:10s} {PRESET_HELP[name]}" for name in PRESETS)
+    defaults = preset(cmd["preset"])
+    p = argparse.ArgumentParser(
+        prog=prog,
+        description=textwrap.fill(cmd["description"], 100),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=f"presets:\n{presets}\n\nconfig keys for --set (--help-config explains each):\n"
+               + textwrap.fill(", ".join(config_keys(type(defaults))), 100, initial_indent="  ",
+                               subsequent_indent="  ")
+               + "\n\nexamples:\n" + cmd["examples"],
     )
     p.add_argument("--data", type=Path, default=None,
                    help="dataset folder written by viewseg-render (one sub-folder per scene), or one scene folder "
                         "(required unless --resume finds it in the run's config.yaml)")
-    p.add_argument("--scenes", nargs="+", default=None, metavar="NAME",
-                   help="train on these scene folders under --data only (default: every scene found)")
     p.add_argument("--out", type=Path, required=True,
                    help="run folder; created if missing; must not hold a run unless --resume is given")
-    p.add_argument("--preset", default="cpu-small", choices=list(PRESETS),
-                   help="starting configuration (see the list below; default cpu-small); ignored with --resume "
-                        "when the run folder has a config.yaml")
-    p.add_argument("--steps", type=int, default=None,
-                   help="total optimiser steps (same as --set optim.steps=N; with --resume, raise it to go on)")
+    p.add_argument("--preset", default=cmd["preset"], choices=list(PRESETS),
+                   help=f"starting configuration, which names the method (see the list below; default "
+                        f"{cmd['preset']}); ignored with --resume when the run folder has a config.yaml")
     p.add_argument("--resume", action="store_true",
                    help="continue the run in --out from checkpoints/last.ckpt with its config.yaml: model, Adam, "
                         "step, data position and RNG states restored, so the result equals an uninterrupted run "
@@ -53,15 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="initialise the model weights from a checkpoint file or run folder (fine-tuning: step, "
                         "optimizer and RNG start fresh); a semantic head with another class count is "
                         "re-initialised, any other shape mismatch is an error")
-    p.add_argument("--camera-noise-deg", type=float, default=None, metavar="A",
-                   help="noise-aware training: perturb every source camera's rotation by U[-A, A] deg about its "
-                        "X, Y, Z axes at every step (the paper: 10; same as --set data.camera_noise_deg=A)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override one config value, e.g. --set optim.lr=1e-4 --set model.n_fine=0; VALUE is "
-                        "YAML (null, true, [a, b]) and checked against the field's type; repeatable")
+    add_config_arguments(p, type(defaults), cmd["flags"], defaults=defaults)
+    add_set_arguments(p, "optim.lr=1e-4 --set model.n_fine=0")  # --help-config: the chosen --preset's defaults
     p.add_argument("--print-config", action="store_true", help="print the resolved config as YAML and exit")
-    p.add_argument("--help-config", action="store_true",
-                   help="explain every config key (type, default of the chosen --preset, meaning) and exit")
     p.add_argument("--default-allocator", action="store_true",
                    help="on CPU, keep glibc's default malloc settings instead of viewseg.model.tune_cpu_allocator() "
                         "(which makes CPU steps about 40%% faster and keeps the step's peak memory resident)")
@@ -69,67 +95,42 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def describe_config(cfg) -> str:
-    """One paragraph per config key: ``key = value  (type)`` and its docstring."""
-    import dataclasses
-    import typing
-
-    flat: dict = {}
-
-    def walk(obj, prefix=""):
-        for f in dataclasses.fields(obj):
-            v = getattr(obj, f.name)
-            if dataclasses.is_dataclass(v):
-                walk(v, f"{prefix}{f.name}.")
-            else:
-                hints = typing.get_type_hints(type(obj))
-                flat[prefix + f.name] = (v, str(hints[f.name]).replace("typing.", "").replace("<class '", "")
-                                         .replace("'>", ""))
-
-    walk(cfg)
-    docs = field_docs()
-    return "\n".join(f"{k} = {v!r}  ({tp})\n" + textwrap.fill(docs.get(k, ""), 100, initial_indent="    ",
-                                                               subsequent_indent="    ")
-                     for k, (v, tp) in flat.items())
-
-
-def resolve_config(args: argparse.Namespace):
-    """The run's config from the command line (see the module docstring)."""
+def resolve_config(args: argparse.Namespace, classes_follow_label_set: bool = False):
+    """The run's config from the command line (see the module docstring); with ``classes_follow_label_set``,
+    ``model.num_classes`` is the label set's unless ``--set model.num_classes`` is given."""
     saved = args.out / "config.yaml"
     if args.resume and saved.is_file():
-        cfg = config_from_yaml(saved.read_text())
+        cfg = run_config_from_yaml(saved.read_text())
     else:
         cfg = preset(args.preset)
     if args.data is not None:
         cfg.data.root = str(args.data)
-    if args.scenes is not None:
-        cfg.data.scenes = list(args.scenes)
     cfg.out_dir = str(args.out)
-    if args.steps is not None:
-        cfg.optim.steps = args.steps
-    if args.camera_noise_deg is not None:
-        cfg.data.camera_noise_deg = float(args.camera_noise_deg)
-    cfg = apply_overrides(cfg, args.overrides)
+    cfg = config_from_args(cfg, args)
+    if classes_follow_label_set and not any(o.startswith("model.num_classes=") for o in getattr(args, "overrides", [])):
+        from viewseg.labelmaps import get_label_set
+
+        cfg = apply_overrides(cfg, [f"model.num_classes={get_label_set(cfg.data.label_set).num_classes}"])
     if not cfg.data.root:
         raise ConfigError("no dataset: pass --data DIR")
     return cfg
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+def main(argv: list[str] | None = None, prog: str = "viewseg-train") -> int:
+    args = build_parser(prog).parse_args(argv)
     if args.help_config:
         print(describe_config(preset(args.preset)))
         return 0
     try:
-        cfg = resolve_config(args)
+        cfg = resolve_config(args, classes_follow_label_set=prog == "viewseg-train-2d")
     except ConfigError as e:
-        print(f"viewseg-train: {e}", file=sys.stderr)
+        print(f"{prog}: {e}", file=sys.stderr)
         return 2
     if args.print_config:
         print(config_to_yaml(cfg), end="")
         return 0
-    from .checkpoint import CheckpointError
-    from .data import DatasetFolderError
+    from viewseg.model.checkpoint import CheckpointError
+    from viewseg.data.layout import DatasetFolderError
     from .trainer import RunFolderError, train
 
     from viewseg.model import resolve_device, tune_cpu_allocator
@@ -140,10 +141,15 @@ def main(argv: list[str] | None = None) -> int:
     try:
         result = train(cfg, resume=args.resume, init_from=args.init_from, progress=not args.no_progress)
     except (ConfigError, DatasetFolderError, CheckpointError, RunFolderError) as e:
-        print(f"viewseg-train: {e}", file=sys.stderr)
+        print(f"{prog}: {e}", file=sys.stderr)
         return 2
-    print(f"viewseg-train: done at step {result.step}; run folder {result.run_dir}")
+    print(f"{prog}: done at step {result.step}; run folder {result.run_dir}")
     return 0
+
+
+def main_2d(argv: list[str] | None = None) -> int:
+    """``viewseg-train-2d``."""
+    return main(argv, "viewseg-train-2d")
 
 
 if __name__ == "__main__":

@@ -2,8 +2,8 @@
 
 ``TrainConfig`` = ``model`` (:class:`viewseg.model.ModelConfig`) + ``data`` (:class:`DataConfig`) + ``optim``
 (:class:`OptimConfig`) + run settings. A run folder keeps the resolved config as ``config.yaml``
-(``yaml.safe_dump(dataclasses.asdict(cfg))``); :func:`config_from_yaml` reads it back with the same type checks
-as the command line's ``--set section.field=value`` (:func:`apply_overrides`).
+(:func:`viewseg.core.config.config_to_yaml`); ``config_from_yaml(TrainConfig, text)`` reads it back with the same
+type checks as the command line's ``--set section.field=value`` (:func:`viewseg.core.config.apply_overrides`).
 
 Presets (:data:`PRESETS`, :func:`preset`): ``cpu-tiny`` (tests), ``cpu-small`` (a demo on 2 CPU cores),
 ``paper`` (the paper's setting, GPUs).
@@ -13,18 +13,18 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import types
-import typing
+import functools
 from dataclasses import dataclass, field
-from typing import Any
-
 import yaml
 
+from viewseg.core.config import ConfigError, config_from_dict
 from viewseg.labelmaps import LABEL_SET_NAMES, get_label_set
 from viewseg.model import ModelConfig
+from viewseg.model.seg2d import Seg2DConfig
+from viewseg.model.encoder import IMAGE_MULTIPLE
 
-#: Source images must have sides divisible by the encoder's output stride.
-IMAGE_MULTIPLE = 16
+#: Autocast dtypes of ``TrainConfig.amp_dtype``.
+AMP_DTYPES = ("auto", "bf16", "fp16")
 
 
 @dataclass
@@ -33,11 +33,11 @@ class DataConfig:
 
     root: str = ""
     """Dataset folder written by viewseg-render (scene sub-folders); set by ``--data``."""
-    scenes: list[str] | None = None
+    scenes: list[str] | None = field(default=None, metadata={"metavar": "NAME"})
     """Scene folder names under ``root`` to use; None = every scene found there."""
-    label_set: str = "nyu40"
-    """Label set of the semantic targets (replica, nyu40, nyu37, nyu13), derived from ``instance/`` at load time;
-    its class count must equal ``model.num_classes``."""
+    label_set: str = field(default="nyu40", metadata={"choices": LABEL_SET_NAMES})
+    """Label set of the semantic targets, derived from ``instance/`` at load time; its class count must equal
+    ``model.num_classes``."""
     width: int = 128
     """Training image width in pixels (images are resized, intrinsics scaled); a multiple of 16."""
     height: int = 96
@@ -50,7 +50,7 @@ class DataConfig:
     """Use only the first ``max_pairs`` source-target pairs (scene by scene, file order); None = all."""
     num_workers: int = 0
     """DataLoader worker processes per training process (0 = load in the training process)."""
-    camera_noise_deg: float = 0.0
+    camera_noise_deg: float = field(default=0.0, metadata={"metavar": "A"})
     """Noise-aware training (the paper's noisy-camera experiment: 10): every step perturbs each source camera's
     rotation by angles drawn from U[-a, a] degrees about its own X, Y, Z axes (viewseg.trajectories.noise); the
     target camera stays exact. 0 = exact cameras."""
@@ -68,8 +68,6 @@ class OptimConfig:
     """Optimiser steps in total (a resumed run continues up to this)."""
     batch_size: int = 1
     """Source-target pairs per step and per process (the paper: 1 per GPU, 32 GPUs)."""
-    semantic_weight: float = 0.04
-    """lambda of L = L_rgb + lambda * L_semantic (the paper: 0.04)."""
     seed: int = 0
     """Seed of the model initialisation, the data order, the pixel sampling and the ray perturbation."""
     log_every: int = 10
@@ -84,10 +82,17 @@ class OptimConfig:
 
 @dataclass
 class TrainConfig:
-    """Everything a training run needs; saved as ``config.yaml`` in the run folder."""
+    """Everything a training run needs; saved as ``config.yaml`` in the run folder.
 
+    ``model`` is the config of the method named by ``method`` (:mod:`viewseg.model.registry`): this class is
+    ViewSeg's; :func:`run_config_class` gives every other method's (the same fields, ``model`` typed as that
+    method's config)."""
+
+    method: str = "viewseg"
+    """The method to train (:data:`viewseg.model.registry.METHODS`): ``viewseg`` (pairs) or ``seg2d`` (the
+    baselines' 2D network, single views)."""
     model: ModelConfig = field(default_factory=ModelConfig)
-    """The ViewSeg model (:class:`viewseg.model.ModelConfig`)."""
+    """The method's config (ViewSeg: :class:`viewseg.model.ModelConfig`; seg2d: :class:`viewseg.model.seg2d.Seg2DConfig`)."""
     data: DataConfig = field(default_factory=DataConfig)
     """The training data."""
     optim: OptimConfig = field(default_factory=OptimConfig)
@@ -99,17 +104,13 @@ class TrainConfig:
     process takes the GPU of its LOCAL_RANK)."""
     amp: bool = True
     """Mixed precision on CUDA (torch.autocast; GradScaler with fp16); always off on CPU."""
-    amp_dtype: str = "auto"
+    amp_dtype: str = field(default="auto", metadata={"choices": AMP_DTYPES})
     """Autocast dtype on CUDA: ``auto`` (bf16 when supported, else fp16), ``bf16`` or ``fp16``."""
     cpu_threads: int = 0
     """Threads of torch's CPU operations during the run (``torch.set_num_threads``); 0 = torch's default
     (OMP_NUM_THREADS, else all cores). 1 avoids OpenMP spin-wait slowdowns on cores shared with other jobs."""
     preset: str = ""
     """Name of the preset this config started from (informational)."""
-
-
-class ConfigError(ValueError):
-    """A config key, value or combination that cannot be used (the message names it)."""
 
 
 # ---------------------------------------------------------------------------------------------- presets
@@ -143,13 +144,56 @@ samples, 4 sources, Adam 5e-4, batch 1 per GPU (the paper: 32 GPUs, 13 epochs; 2
 (1024 per item), our choice. Encoder weights: random unless ``--set model.encoder_weights=imagenet`` (needs the
 network) or a local file."""
 
-PRESETS: dict[str, TrainConfig] = {"cpu-tiny": CPU_TINY, "cpu-small": CPU_SMALL, "paper": PAPER}
+# ---------------------------------------------------------------------------------------------- other methods
+
+
+@functools.cache
+def run_config_class(method: str) -> type:
+    """The run config of ``method``: :class:`TrainConfig` with ``model`` typed as the method's config class."""
+    from viewseg.model.registry import method_class
+
+    mcls = method_class(method).config_cls
+    if mcls is ModelConfig:
+        return TrainConfig
+    return dataclasses.make_dataclass(f"{mcls.__name__}Run", [("model", mcls, field(default_factory=mcls))],
+                                      bases=(TrainConfig,))
+
+
+def run_config_from_dict(d: dict):
+    """A run config from a mapping (config.yaml, a checkpoint's config), typed by its ``method``."""
+    from viewseg.model.registry import UnknownMethodError
+
+    if not isinstance(d, dict):
+        raise ConfigError(f"a config must be a mapping, got {type(d).__name__}")
+    try:
+        cls = run_config_class(d.get("method", "viewseg"))
+    except UnknownMethodError as e:
+        raise ConfigError(f"method: {e}") from e
+    return config_from_dict(cls, d)
+
+
+def run_config_from_yaml(text: str):
+    """Inverse of :func:`viewseg.core.config.config_to_yaml` for a run config of any method."""
+    return run_config_from_dict(yaml.safe_load(text))
+
+
+SEG2D = run_config_class("seg2d")(
+    method="seg2d", model=Seg2DConfig(backbone="resnet34", num_classes=41),
+    data=DataConfig(width=128, height=96),
+    optim=OptimConfig(lr=5e-4, steps=300, batch_size=8, log_every=10, checkpoint_every=50, keep_every=0,
+                      preview_every=0),
+    preset="seg2d")
+"""The baselines' 2D network (method seg2d) on single views: ResNet-34, 128x96, batch 8, Adam 5e-4, 300 steps (the
+earlier viewseg-train-2d defaults, so its runs reproduce bit for bit)."""
+
+PRESETS: dict[str, TrainConfig] = {"cpu-tiny": CPU_TINY, "cpu-small": CPU_SMALL, "paper": PAPER, "seg2d": SEG2D}
 """The named presets; :func:`preset` returns a copy."""
 
 PRESET_HELP: dict[str, str] = {
     "cpu-tiny": "tests / smoke runs: resnet18, 64x48, 64 rays + 4x16 source rays, 8+8 samples, 4 steps",
     "cpu-small": "demo on 2 CPU cores: resnet34, 128x96, 256 rays + 4x64 source rays, 32+32 samples, 2000 steps",
     "paper": "the paper on GPUs: resnet50, 1024x768, 1024 rays + 4x256 source rays, 64+64 samples, batch 1/GPU",
+    "seg2d": "the baselines' 2D network (method seg2d): resnet34, 128x96 views, batch 8, 300 steps",
 }
 """One line per preset for ``viewseg-train --help``."""
 
@@ -161,174 +205,17 @@ def preset(name: str) -> TrainConfig:
     return copy.deepcopy(PRESETS[name])
 
 
-# ---------------------------------------------------------------------------------------------- typed values
-
-
-def _field_types(cls) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
-
-
-def config_keys(cls=TrainConfig, prefix: str = "") -> list[str]:
-    """Every settable dotted key of a config dataclass, e.g. ``optim.lr``, ``model.n_fine``."""
-    out = []
-    for name, tp in _field_types(cls).items():
-        if dataclasses.is_dataclass(tp):
-            out.extend(config_keys(tp, f"{prefix}{name}."))
-        else:
-            out.append(f"{prefix}{name}")
-    return out
-
-
-def field_docs(cls=TrainConfig, prefix: str = "") -> dict[str, str]:
-    """``{dotted key: the docstring under the field}`` of a config dataclass and its nested ones."""
-    import ast
-    import inspect
-    import textwrap
-
-    body = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0].body
-    own = {}
-    for node, nxt in zip(body, body[1:]):
-        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(nxt, ast.Expr)
-                and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str)):
-            own[node.target.id] = " ".join(nxt.value.value.split())
-    out = {}
-    for name, tp in _field_types(cls).items():
-        if dataclasses.is_dataclass(tp):
-            out.update(field_docs(tp, f"{prefix}{name}."))
-        else:
-            out[f"{prefix}{name}"] = own.get(name, "")
-    return out
-
-
-def _type_name(tp) -> str:
-    return getattr(tp, "__name__", None) or str(tp).replace("typing.", "")
-
-
-def coerce(value: Any, tp, key: str) -> Any:
-    """``value`` checked against the annotation ``tp`` (bool, int, float, str, None-unions, list[...], nested
-    dataclasses from dicts); ints are accepted for floats, numeric strings for numbers. ConfigError otherwise."""
-    origin = typing.get_origin(tp)
-    if origin in (typing.Union, types.UnionType):
-        args = typing.get_args(tp)
-        if value is None and type(None) in args:
-            return None
-        for a in args:
-            if a is type(None):
-                continue
-            try:
-                return coerce(value, a, key)
-            except ConfigError:
-                pass
-        raise ConfigError(f"{key}: {value!r} is not a {_type_name(tp)}")
-    if origin in (list, tuple):
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{key}: expected a list, got {value!r}")
-        (elem,) = typing.get_args(tp)[:1] or (Any,)
-        return [coerce(v, elem, f"{key}[{i}]") for i, v in enumerate(value)]
-    if dataclasses.is_dataclass(tp):
-        if not isinstance(value, dict):
-            raise ConfigError(f"{key}: expected a mapping of {tp.__name__} fields, got {value!r}")
-        return build_dataclass(tp, value, key)
-    if tp is Any:
-        return value
-    if tp is bool:
-        if isinstance(value, bool):
-            return value
-        raise ConfigError(f"{key}: expected true or false, got {value!r}")
-    if tp is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-        raise ConfigError(f"{key}: expected an integer, got {value!r}")
-    if tp is float:
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            return float(value)
-        if isinstance(value, str):
-            try:
-                return float(value)  # YAML 1.1 reads "1e-4" as a string
-            except ValueError:
-                pass
-        raise ConfigError(f"{key}: expected a number, got {value!r}")
-    if tp is str:
-        if isinstance(value, str):
-            return value
-        raise ConfigError(f"{key}: expected a string, got {value!r}")
-    raise ConfigError(f"{key}: unsupported field type {_type_name(tp)}")
-
-
-def build_dataclass(cls, values: dict, prefix: str = ""):
-    """``cls(**values)`` with every value type-checked; unknown keys raise ConfigError listing the valid ones."""
-    hints = _field_types(cls)
-    unknown = sorted(set(values) - set(hints))
-    if unknown:
-        where = f"{prefix}." if prefix else ""
-        raise ConfigError(f"unknown config key(s) {', '.join(where + k for k in unknown)}; valid keys: "
-                          f"{', '.join(where + k for k in hints)}")
-    kwargs = {k: coerce(v, hints[k], f"{prefix}.{k}" if prefix else k) for k, v in values.items()}
-    try:
-        return cls(**kwargs)
-    except (TypeError, ValueError) as e:
-        raise ConfigError(f"{prefix or cls.__name__}: {e}") from e
-
-
-# ---------------------------------------------------------------------------------------------- YAML, overrides
-
-
-def config_to_yaml(cfg: TrainConfig) -> str:
-    """The text of ``config.yaml``."""
-    return yaml.safe_dump(dataclasses.asdict(cfg), sort_keys=False)
-
-
-def config_from_dict(d: dict) -> TrainConfig:
-    """Inverse of ``dataclasses.asdict`` with type checks (missing keys keep their defaults)."""
-    if not isinstance(d, dict):
-        raise ConfigError(f"a config must be a mapping, got {type(d).__name__}")
-    return build_dataclass(TrainConfig, d)
-
-
-def config_from_yaml(text: str) -> TrainConfig:
-    """Inverse of :func:`config_to_yaml`."""
-    return config_from_dict(yaml.safe_load(text))
-
-
-def parse_override(text: str) -> tuple[str, str]:
-    """``"optim.lr=1e-4"`` -> ``("optim.lr", "1e-4")``."""
-    key, sep, value = text.partition("=")
-    if not sep or not key.strip():
-        raise ConfigError(f"--set takes KEY=VALUE (e.g. optim.lr=1e-4), got {text!r}")
-    return key.strip(), value.strip()
-
-
-def apply_overrides(cfg: TrainConfig, overrides: list[str]) -> TrainConfig:
-    """A copy of ``cfg`` with ``KEY=VALUE`` overrides applied; VALUE is read as YAML (``null``, ``true``,
-    ``[a, b]``) and type-checked against the field. Unknown keys raise ConfigError listing the valid keys."""
-    d = dataclasses.asdict(cfg)
-    valid = config_keys()
-    for text in overrides:
-        key, raw = parse_override(text)
-        if key not in valid:
-            raise ConfigError(f"unknown config key {key!r}; valid keys: {', '.join(valid)}")
-        parts = key.split(".")
-        cls = TrainConfig
-        for p in parts[:-1]:
-            cls = _field_types(cls)[p]
-        tp = _field_types(cls)[parts[-1]]
-        try:
-            value = yaml.safe_load(raw) if raw else ""
-        except yaml.YAMLError:
-            value = raw
-        if tp is str or (typing.get_origin(tp) in (typing.Union, types.UnionType)
-                         and str in typing.get_args(tp) and value is not None):
-            value = raw  # a string field takes the text as written (e.g. a path that looks like a number)
-        node = d
-        for p in parts[:-1]:
-            node = node[p]
-        node[parts[-1]] = coerce(value, tp, key)
-    return config_from_dict(d)
-
-
 def validate(cfg: TrainConfig) -> None:
     """Combinations a run cannot use; ConfigError naming the keys."""
     d, o, m = cfg.data, cfg.optim, cfg.model
+    try:
+        cls = run_config_class(cfg.method)
+    except ValueError as e:
+        raise ConfigError(f"method: {e}") from e
+    expected = type(cls().model)
+    if not isinstance(m, expected):
+        raise ConfigError(f"model: method {cfg.method!r} takes a {expected.__name__}, got "
+                          f"{type(m).__name__} (choose the method with --method or a preset, before --set)")
     if d.label_set not in LABEL_SET_NAMES:
         raise ConfigError(f"data.label_set: {d.label_set!r} is not one of {', '.join(LABEL_SET_NAMES)}")
     k = get_label_set(d.label_set).num_classes
@@ -354,7 +241,7 @@ def validate(cfg: TrainConfig) -> None:
             raise ConfigError(f"optim.{name} must be >= 0, got {getattr(o, name)}")
     if cfg.cpu_threads < 0:
         raise ConfigError(f"cpu_threads must be >= 0, got {cfg.cpu_threads}")
-    if cfg.amp_dtype not in ("auto", "bf16", "fp16"):
-        raise ConfigError(f"amp_dtype must be auto, bf16 or fp16, got {cfg.amp_dtype!r}")
+    if cfg.amp_dtype not in AMP_DTYPES:
+        raise ConfigError(f"amp_dtype must be one of {', '.join(AMP_DTYPES)}, got {cfg.amp_dtype!r}")
     if not (cfg.device in ("auto", "cpu", "cuda") or cfg.device.startswith("cuda:")):
         raise ConfigError(f"device must be auto, cpu, cuda or cuda:N, got {cfg.device!r}")

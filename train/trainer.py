@@ -1,8 +1,9 @@
-"""The training loop: data -> rays -> one model call -> loss -> Adam, with checkpoints, logs and previews.
+"""The one training loop of every method: data -> the method's loss -> Adam, with checkpoints, logs and previews.
 
-One step (:func:`forward_loss`): build the target rays and the rays on every source view, concatenate them, and
-render them all in ONE model call (the model encodes the source views once per call), then the ViewSeg loss
-(:mod:`viewseg.train.losses`), backward and an Adam step.
+The method (:mod:`viewseg.model.registry`, ``TrainConfig.method``) is built from ``cfg.model`` and asks for its
+kind of data (:mod:`.batches`: pairs with sampled rays, or single views). One step: the next batch, optional
+source-camera noise (pairs), ``method.loss(batch)`` (ViewSeg renders target and source-view rays in ONE model
+call, :func:`viewseg.model.losses.pair_loss`), backward and an Adam step.
 
 Noise-aware training (``data.camera_noise_deg`` > 0, :func:`noisy_sources`): before the step, every source
 camera of the batch is perturbed as in :mod:`viewseg.trajectories.noise`, with a key made of the step, the
@@ -17,11 +18,12 @@ only rank 0 writes to the run folder.
 
 Run folder (``TrainConfig.out_dir``)::
 
-    config.yaml        the resolved config
-    checkpoints/       last.ckpt (+ step_XXXXXX.ckpt every optim.keep_every steps), see viewseg.train.checkpoint
+    config.yaml        the resolved config (with the method's name)
+    checkpoints/       last.ckpt (+ step_XXXXXX.ckpt every optim.keep_every steps), see viewseg.model.checkpoint
     logs/              TensorBoard: loss/<term>, lr, rays_per_s, preview images
-    metrics.jsonl      one JSON object per logged step: step, epoch, loss terms, lr, rays_per_s, s_per_step
+    metrics.jsonl      one JSON object per logged step: step, (epoch), loss terms, lr, s_per_step, (rays_per_s)
     previews/          step_XXXXXX.png: true (top) vs predicted (bottom) RGB | semantics | depth of one pair
+                       (methods trained on pairs)
 """
 
 from __future__ import annotations
@@ -39,18 +41,18 @@ from typing import Callable
 import numpy as np
 import torch
 import torch.distributed as dist
-from torch.utils.data import DataLoader, DistributedSampler
 
+from viewseg.core.config import config_to_yaml
+from viewseg.core.io import atomic_write, copy_file
+from viewseg.data import images
+from viewseg.data.pairs import PairSample
 from viewseg.labelmaps import colorize
-from viewseg.model import Rays, ViewSeg, rays_for_pixels, render_image
-from viewseg.render import images
-from viewseg.scenes.ply import atomic_write
+from viewseg.model import checkpoint as ckpt_io
+from viewseg.model.registry import build_method, method_class
 from viewseg.trajectories.noise import CameraNoise, perturb_batch
 
-from . import checkpoint as ckpt_io
-from .config import TrainConfig, config_to_yaml, validate
-from .data import DatasetFolderError, PairSample, ViewSegDataset, collate_pairs
-from .losses import LossTerms, viewseg_loss
+from .batches import BATCH_SOURCES
+from .config import TrainConfig, validate
 
 
 class RunFolderError(ValueError):
@@ -61,8 +63,8 @@ class RunFolderError(ValueError):
 class TrainResult:
     """What :func:`train` did in this process."""
 
-    model: ViewSeg
-    """The trained model (unwrapped from DDP), on the training device."""
+    model: torch.nn.Module
+    """The trained method (unwrapped from DDP), on the training device."""
     step: int
     """Optimiser steps done in total."""
     run_dir: Path
@@ -119,38 +121,6 @@ def amp_dtype(cfg: TrainConfig, device: torch.device) -> torch.dtype | None:
     return torch.float16
 
 
-class ResumableSampler(DistributedSampler):
-    """DistributedSampler (seeded shuffle per epoch, equal shards) that can start mid-epoch at a batch."""
-
-    def __init__(self, dataset, batch_size: int, num_replicas: int, rank: int, seed: int):
-        super().__init__(dataset, num_replicas=num_replicas, rank=rank, shuffle=True, seed=seed, drop_last=True)
-        self.batch_size = batch_size
-        self.start_batch = 0
-
-    def __iter__(self):
-        return iter(list(super().__iter__())[self.start_batch * self.batch_size:])
-
-    def __len__(self) -> int:
-        return max(super().__len__() - self.start_batch * self.batch_size, 0)
-
-    @property
-    def batches_per_epoch(self) -> int:
-        return super().__len__() // self.batch_size
-
-
-def make_rays(batch: PairSample) -> Rays:
-    """Target rays (B, R) followed by the source-view rays (B, V * Rs), world frame, for one model call."""
-    B, V = batch.src_rgb.shape[:2]
-    parts = [rays_for_pixels(batch.tgt_K, batch.tgt_c2w, batch.tgt_uv)]  # (B, R)
-    n_src = batch.src_uv.shape[1]
-    if n_src:
-        Rs = n_src // V  # view-major: rows v*Rs .. (v+1)*Rs-1 of src_uv lie in source view v
-        r = rays_for_pixels(batch.src_K.reshape(B * V, 3, 3), batch.src_c2w.reshape(B * V, 4, 4),
-                            batch.src_uv.reshape(B * V, Rs, 2))  # (B*V, Rs)
-        parts.append(Rays(r.origins.reshape(B, V * Rs, 3), r.dirs.reshape(B, V * Rs, 3)))
-    return Rays.cat(parts)
-
-
 def camera_noise(cfg: TrainConfig) -> CameraNoise | None:
     """The training run's source-camera noise (seeded with ``optim.seed``), or None without noise."""
     d = cfg.data
@@ -168,14 +138,15 @@ def noisy_sources(batch: PairSample, noise: CameraNoise, step: int, rank: int = 
     return dataclasses.replace(batch, src_c2w=perturb_batch(batch.src_c2w, noise, keys))  # (B, V, 4, 4)
 
 
-def forward_loss(model: torch.nn.Module, batch: PairSample, semantic_weight: float,
-                 autocast_dtype: torch.dtype | None) -> LossTerms:
-    """The ViewSeg loss of one batch: all rays rendered in one call (the source views encoded once)."""
-    rays = make_rays(batch)
-    device_type = batch.src_rgb.device.type
-    with torch.autocast(device_type, dtype=autocast_dtype or torch.float32, enabled=autocast_dtype is not None):
-        result = model(batch.src_rgb, batch.src_K, batch.src_c2w, rays, perturb=True)
-    return viewseg_loss(result, batch.tgt_rgb, batch.tgt_sem, batch.src_ray_rgb, batch.src_ray_sem, semantic_weight)
+class _LossModule(torch.nn.Module):
+    """``forward(batch) = method.loss(batch)``, so that DistributedDataParallel sees the loss as a forward call."""
+
+    def __init__(self, method: torch.nn.Module):
+        super().__init__()
+        self.method = method
+
+    def forward(self, batch):
+        return self.method.loss(batch)
 
 
 def _depth_image(depth: np.ndarray, vmax: float) -> np.ndarray:
@@ -184,20 +155,20 @@ def _depth_image(depth: np.ndarray, vmax: float) -> np.ndarray:
 
 
 @torch.no_grad()
-def render_preview(model: ViewSeg, sample: PairSample, label_set: str, device: torch.device) -> np.ndarray:
+def render_preview(method, sample: PairSample, label_set: str, device: torch.device) -> np.ndarray:
     """(2H, 3W, 3) uint8: true (top) vs predicted (bottom) RGB | semantic colours | depth of one pair."""
+    H, W = int(sample.src_rgb.shape[-2]), int(sample.src_rgb.shape[-1])
     with torch.random.fork_rng(devices=[device] if device.type == "cuda" else []):  # training RNG untouched
-        out = render_image(model, sample.src_rgb, sample.src_K, sample.src_c2w, sample.tgt_K, sample.tgt_c2w,
-                           int(sample.src_rgb.shape[-2]), int(sample.src_rgb.shape[-1]))  # eval mode, no grad
+        pred = method.predict(sample, sample.src_c2w, H, W)  # eval mode, no grad
     true_rgb = (sample.tgt_rgb_full.permute(1, 2, 0).numpy() * 255).round().astype(np.uint8)
     true_sem = sample.tgt_sem_full.numpy().astype(np.uint8)
     true_depth = sample.tgt_depth_full.numpy()
     vmax = float(true_depth.max()) if true_depth.size else 1.0
-    pred_rgb = (out.rgb.float().clamp(0, 1).cpu().numpy() * 255).round().astype(np.uint8)
-    pred_sem = out.semantic.cpu().numpy().clip(0, 255).astype(np.uint8)
+    rgb = pred.rgb if pred.rgb is not None else np.zeros((H, W, 3), np.float32)
+    pred_rgb = (rgb * 255).round().astype(np.uint8)
+    pred_sem = pred.semantic.clip(0, 255).astype(np.uint8)
     top = np.concatenate([true_rgb, colorize(true_sem, label_set), _depth_image(true_depth, vmax)], axis=1)
-    bottom = np.concatenate([pred_rgb, colorize(pred_sem, label_set), _depth_image(out.depth.float().cpu().numpy(),
-                                                                                   vmax)], axis=1)
+    bottom = np.concatenate([pred_rgb, colorize(pred_sem, label_set), _depth_image(pred.depth, vmax)], axis=1)
     return np.concatenate([top, bottom], axis=0)
 
 
@@ -273,27 +244,28 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
         diff = [k for k, v in dataclasses.asdict(cfg.model).items() if state.config.get("model", {}).get(k) != v]
         raise RunFolderError(f"{last_path}: was trained with other model settings ({', '.join(diff)})")
 
-    # Seeds: every rank builds the same initial model, then draws its own ray perturbations.
+    if state is not None and state.config.get("method", "viewseg") != cfg.method:
+        raise RunFolderError(f"{last_path}: is a {state.config.get('method', 'viewseg')!r} run, not {cfg.method!r}")
+
+    # Seeds: every rank builds the same initial model, then (most methods) draws its own training randomness.
+    method_cls = method_class(cfg.method)
     torch.manual_seed(o.seed)
     np.random.seed(o.seed)
     random.seed(o.seed)
-    dataset = ViewSegDataset(d.root, d.scenes, d.label_set, (d.width, d.height), d.rays_per_image,
-                             d.source_rays_per_image, o.seed, include_full_target=False, max_pairs=d.max_pairs)
-    sampler = ResumableSampler(dataset, o.batch_size, info.world_size, info.rank, o.seed)
-    if sampler.batches_per_epoch < 1:
-        raise DatasetFolderError(f"{d.root}: {len(dataset)} pairs cannot fill one batch of {o.batch_size} on each of "
-                         f"{info.world_size} processes")
-    model = ViewSeg(cfg.model).to(device)
-    torch.manual_seed(o.seed + 1 + info.rank)
+    batches = BATCH_SOURCES[method_cls.trains_on](cfg, info.rank, info.world_size, device.type == "cuda")
+    model = build_method(cfg.method, cfg.model).to(device)
+    if method_cls.reseed_per_rank:
+        torch.manual_seed(o.seed + 1 + info.rank)
     optimizer = torch.optim.Adam(model.parameters(), lr=o.lr)
     scaler = torch.amp.GradScaler("cuda", enabled=ac_dtype == torch.float16)
-    step, epoch, batch_in_epoch = 0, 0, 0
+    step = 0
     if state is not None:
         model.load_state_dict(state.model)
         optimizer.load_state_dict(state.optimizer)
         if state.scaler:
             scaler.load_state_dict(state.scaler)
-        step, epoch, batch_in_epoch = state.step, state.sampler["epoch"], state.sampler["batch_in_epoch"]
+        step = state.step
+        batches.restore(state.sampler)
         rng = state.rng.get(info.rank)
         if rng is None or len(state.rng) != info.world_size:
             log(f"resume: checkpoint has RNG states of {len(state.rng)} process(es), this run has "
@@ -304,11 +276,11 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
     elif init_from is not None:
         ckpt_io.load_for_finetune(model, ckpt_io.load_checkpoint(init_from), log)
 
-    net: torch.nn.Module = model
+    net: torch.nn.Module = _LossModule(model)
     if info.world_size > 1:
         net = torch.nn.parallel.DistributedDataParallel(
-            model, device_ids=[device.index] if device.type == "cuda" else None,
-            find_unused_parameters=cfg.model.released_quirk)  # the quirk leaves blocks unused
+            net, device_ids=[device.index] if device.type == "cuda" else None,
+            find_unused_parameters=getattr(cfg.model, "released_quirk", False))  # the quirk leaves blocks unused
 
     writer = metrics_file = None
     if info.is_main:
@@ -321,20 +293,12 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
         trim_metrics(run_dir / "metrics.jsonl", step)
         metrics_file = open(run_dir / "metrics.jsonl", "a")
     n_params = sum(p.numel() for p in model.parameters())
-    log(f"viewseg-train: {len(dataset)} pairs from {len(dataset.scenes)} scene(s) at {d.width}x{d.height}, "
+    log(f"viewseg-train: {cfg.method}, {batches.describe()} at {d.width}x{d.height}, "
         f"{n_params / 1e6:.2f} M parameters, device {device}"
         f"{', ' + str(ac_dtype).removeprefix('torch.') + ' autocast' if ac_dtype else ''}, "
         f"{info.world_size} process(es), steps {step} -> {o.steps}"
         + (f", source-camera noise {d.camera_noise_deg:g} deg / {d.camera_noise_translation:g} m" if
            d.camera_noise_deg or d.camera_noise_translation else ""))
-
-    def loader_for(ep: int, start: int):
-        dataset.set_epoch(ep)
-        sampler.set_epoch(ep)
-        sampler.start_batch = start
-        return iter(DataLoader(dataset, batch_size=o.batch_size, sampler=sampler, collate_fn=collate_pairs,
-                               num_workers=d.num_workers, drop_last=True, pin_memory=device.type == "cuda",
-                               generator=torch.Generator()))  # own generator: the global RNG stays untouched
 
     def save(at: int) -> None:
         rng = _gather_rng(info)
@@ -342,36 +306,28 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
             return
         path = ckpt_io.save_checkpoint(
             last_path, model_state=model.state_dict(), optimizer_state=optimizer.state_dict(), step=at,
-            config=dataclasses.asdict(cfg), sampler_state={"epoch": epoch, "batch_in_epoch": batch_in_epoch},
+            config=dataclasses.asdict(cfg), sampler_state=batches.state(),
             rng_states=rng, scaler_state=scaler.state_dict() if scaler.is_enabled() else None)
         if o.keep_every and at % o.keep_every == 0:
-            ckpt_io.keep_copy(path, path.parent / ckpt_io.step_name(at))
+            copy_file(path, path.parent / ckpt_io.step_name(at), link=True)  # a hard link where possible
 
     result = TrainResult(model, step, run_dir)
-    noise = camera_noise(cfg)
-    rays_per_step = o.batch_size * (d.rays_per_image + dataset.num_sources * d.source_rays_per_image)
-    it = loader_for(epoch, batch_in_epoch) if step < o.steps else None
+    noise = camera_noise(cfg) if method_cls.trains_on == "pairs" else None
     window: list[float] = []
     bar = tqdm(total=o.steps, initial=step, desc="train", unit="step", disable=not progress, dynamic_ncols=True)
     model.train()
     try:
         while step < o.steps:
             t0 = time.perf_counter()
-            try:
-                batch = next(it)
-            except StopIteration:
-                epoch, batch_in_epoch = epoch + 1, 0
-                it = loader_for(epoch, 0)
-                batch = next(it)
-            batch_in_epoch += 1
-            batch = batch.to(device, non_blocking=True)
+            batch = batches.next(step).to(device, non_blocking=True)
             if noise is not None:
                 batch = noisy_sources(batch, noise, step, info.rank)
             optimizer.zero_grad(set_to_none=True)
-            terms = forward_loss(net, batch, o.semantic_weight, ac_dtype)
+            with torch.autocast(device.type, dtype=ac_dtype or torch.float32, enabled=ac_dtype is not None):
+                terms = net(batch)
             if not math.isfinite(terms.as_dict()["total"]):
-                raise FloatingPointError(f"step {step + 1}: loss is {terms.as_dict()} (pair {batch.scene} "
-                                         f"target {batch.target}); lower optim.lr?")
+                where = f" (pair {batch.scene} target {batch.target})" if isinstance(batch, PairSample) else ""
+                raise FloatingPointError(f"step {step + 1}: loss is {terms.as_dict()}{where}; lower optim.lr?")
             scaler.scale(terms.total).backward()
             scaler.step(optimizer)
             scaler.update()
@@ -382,9 +338,10 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
             bar.update(1)
             if step % o.log_every == 0 or step == o.steps:
                 vals = _mean_terms(terms.as_dict(), info)
-                rec = {"step": step, "epoch": epoch, "loss": vals.pop("total"), **vals,
-                       "lr": optimizer.param_groups[0]["lr"], "s_per_step": sum(window) / len(window),
-                       "rays_per_s": rays_per_step * info.world_size * len(window) / sum(window)}
+                rec = {"step": step, **batches.log_fields(), "loss": vals.pop("total"), **vals,
+                       "lr": optimizer.param_groups[0]["lr"], "s_per_step": sum(window) / len(window)}
+                if batches.rays_per_step:
+                    rec["rays_per_s"] = batches.rays_per_step * info.world_size * len(window) / sum(window)
                 window = []
                 result.history.append(rec)
                 bar.set_postfix(loss=f"{rec['loss']:.4f}")
@@ -393,16 +350,21 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
                     for k, v in vals.items():
                         writer.add_scalar(f"loss/{k}", v, step)
                     writer.add_scalar("lr", rec["lr"], step)
-                    writer.add_scalar("rays_per_s", rec["rays_per_s"], step)
+                    if "rays_per_s" in rec:
+                        writer.add_scalar("rays_per_s", rec["rays_per_s"], step)
                     metrics_file.write(json.dumps(rec) + "\n")
                     metrics_file.flush()
-            if info.is_main and o.preview_every and step % o.preview_every == 0:
-                img = render_preview(model, dataset.sample(0, epoch=0, include_full_target=True), d.label_set, device)
+            preview = batches.preview_sample() if info.is_main and o.preview_every and step % o.preview_every == 0 \
+                else None
+            if preview is not None:
+                img = render_preview(model, preview, d.label_set, device)
                 writer.add_image("preview/true_top_pred_bottom", img, step, dataformats="HWC")
                 (run_dir / "previews").mkdir(exist_ok=True)
                 images.write_rgb(run_dir / "previews" / f"step_{step:06d}.png", img)
             if step % o.checkpoint_every == 0 or step == o.steps:
                 save(step)
+        if state is None and o.steps == 0:
+            save(step)  # a run of 0 steps still leaves its (initial) checkpoint
     finally:
         bar.close()
         if writer is not None:

@@ -1,4 +1,4 @@
-"""Image files of the dataset: encodings, written atomically, read back with checks.
+"""Pixel encodings of the dataset's view images; written atomically, read back with checks (:mod:`viewseg.core.io`).
 
 =============  ======================================  =========================================
 folder         PNG                                     meaning
@@ -16,10 +16,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import cv2
 import numpy as np
 
-from viewseg.scenes.ply import atomic_write
+from viewseg.core.io import FileFormatError, read_png, write_png
 
 #: Metres per unit of a depth PNG (millimetres, as Semantic-NeRF and nerfstudio's default). Stored in metadata.
 DEPTH_SCALE = 0.001
@@ -27,21 +26,13 @@ DEPTH_SCALE = 0.001
 MAX_DEPTH_M = 65535 * DEPTH_SCALE
 
 
-class ImageFileError(ValueError):
+class ImageFileError(FileFormatError):
     """A dataset image is missing or unreadable, or has the wrong size or type (the message names the file)."""
 
 
-def _write_png(path: Path, img: np.ndarray) -> None:
-    ok, buf = cv2.imencode(".png", img)
-    if not ok:
-        raise ImageFileError(f"{path}: PNG encoding failed")
-    with atomic_write(path) as f:
-        f.write(buf.tobytes())
-
-
 def write_rgb(path: str | Path, rgb: np.ndarray) -> None:
-    """(H, W, 3) uint8 RGB -> 8-bit PNG."""
-    _write_png(Path(path), cv2.cvtColor(np.ascontiguousarray(rgb, dtype=np.uint8), cv2.COLOR_RGB2BGR))
+    """(H, W, 3) RGB (cast to uint8) -> 8-bit PNG."""
+    write_png(path, np.ascontiguousarray(rgb, dtype=np.uint8))
 
 
 def write_label16(path: str | Path, ids: np.ndarray) -> None:
@@ -49,7 +40,7 @@ def write_label16(path: str | Path, ids: np.ndarray) -> None:
     ids = np.asarray(ids)
     if ids.size and (ids.min() < 0 or ids.max() > 65535):
         raise ValueError(f"{path}: ids must fit in 16 bits, got range {ids.min()}..{ids.max()}")
-    _write_png(Path(path), ids.astype(np.uint16))
+    write_png(path, ids.astype(np.uint16))
 
 
 def write_label8(path: str | Path, ids: np.ndarray) -> None:
@@ -57,7 +48,7 @@ def write_label8(path: str | Path, ids: np.ndarray) -> None:
     ids = np.asarray(ids)
     if ids.size and (ids.min() < 0 or ids.max() > 255):
         raise ValueError(f"{path}: class ids must fit in 8 bits, got range {ids.min()}..{ids.max()}")
-    _write_png(Path(path), ids.astype(np.uint8))
+    write_png(path, ids.astype(np.uint8))
 
 
 def depth_to_uint16(depth_m: np.ndarray) -> np.ndarray:
@@ -68,44 +59,31 @@ def depth_to_uint16(depth_m: np.ndarray) -> np.ndarray:
 
 def write_depth(path: str | Path, depth_m: np.ndarray) -> None:
     """(H, W) float32 planar depth in metres -> 16-bit PNG in millimetres."""
-    _write_png(Path(path), depth_to_uint16(depth_m))
+    write_png(path, depth_to_uint16(depth_m))
 
 
-def write_npy(path: str | Path, arr: np.ndarray) -> None:
-    """Any array -> ``.npy``, atomically (float depth)."""
-    with atomic_write(Path(path)) as f:
-        np.save(f, arr, allow_pickle=False)
-
-
-def _read(path: Path, flags: int, expect_dtype, expect_ndim: int, shape: tuple[int, int] | None) -> np.ndarray:
-    if not path.is_file():
-        raise ImageFileError(f"{path}: file not found")
-    img = cv2.imread(str(path), flags)
-    if img is None:
-        raise ImageFileError(f"{path}: not a readable image")
-    if img.dtype != expect_dtype or img.ndim != expect_ndim:
-        raise ImageFileError(f"{path}: expected a {np.dtype(expect_dtype).name} image with {expect_ndim} dims, "
-                             f"got {img.dtype.name} with shape {img.shape}")
-    if shape is not None and img.shape[:2] != tuple(shape):
-        raise ImageFileError(f"{path}: expected {shape[1]}x{shape[0]} pixels, got {img.shape[1]}x{img.shape[0]}")
-    return img
+def _read(path: str | Path, dtype, channels: int, shape: tuple[int, int] | None) -> np.ndarray:
+    try:
+        return read_png(path, dtype, channels, shape)
+    except FileFormatError as e:
+        raise ImageFileError(e.path, e.problem) from None
 
 
 def read_rgb(path: str | Path, shape: tuple[int, int] | None = None) -> np.ndarray:
-    """8-bit PNG -> (H, W, 3) uint8 RGB. ``shape`` = (H, W) to check."""
-    return cv2.cvtColor(_read(Path(path), cv2.IMREAD_COLOR, np.uint8, 3, shape), cv2.COLOR_BGR2RGB)
+    """8-bit RGB PNG -> (H, W, 3) uint8 RGB. ``shape`` = (H, W) to check."""
+    return _read(path, np.uint8, 3, shape)
 
 
 def read_label16(path: str | Path, shape: tuple[int, int] | None = None) -> np.ndarray:
     """16-bit PNG -> (H, W) uint16 ids."""
-    return _read(Path(path), cv2.IMREAD_UNCHANGED, np.uint16, 2, shape)
+    return _read(path, np.uint16, 1, shape)
 
 
 def read_label8(path: str | Path, shape: tuple[int, int] | None = None) -> np.ndarray:
     """8-bit PNG -> (H, W) uint8 class ids."""
-    return _read(Path(path), cv2.IMREAD_UNCHANGED, np.uint8, 2, shape)
+    return _read(path, np.uint8, 1, shape)
 
 
 def read_depth(path: str | Path, shape: tuple[int, int] | None = None, scale: float = DEPTH_SCALE) -> np.ndarray:
     """16-bit depth PNG -> (H, W) float32 metres (0 = nothing hit); ``scale`` from the dataset's metadata."""
-    return (_read(Path(path), cv2.IMREAD_UNCHANGED, np.uint16, 2, shape).astype(np.float32) * np.float32(scale))
+    return _read(path, np.uint16, 1, shape).astype(np.float32) * np.float32(scale)

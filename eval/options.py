@@ -1,0 +1,56 @@
+"""The options the evaluation commands share, declared once: :class:`EvalOptions`.
+
+``viewseg-eval``, ``viewseg-baselines``, ``viewseg-robustness``, ``viewseg-figures``, ``viewseg-video`` and
+``viewseg-pointcloud`` each add the fields they use with :func:`add_eval_arguments`; the options are generated from
+the fields through :mod:`viewseg.core.config` (help = the field's docstring, default and type from the field), and
+the parsed values sit at ``args.<field name>``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+from viewseg.core.config import add_config_arguments
+from viewseg.labelmaps import LABEL_SET_NAMES
+
+
+@dataclass
+class EvalOptions:
+    """What to evaluate on and how; every field is one option of the evaluation commands."""
+
+    dataset: str | None = None
+    """Dataset folder written by viewseg-render (one sub-folder per scene), or one scene folder."""
+    scenes: list[str] | None = field(default=None, metadata={"metavar": "NAME"})
+    """Only these scenes of the dataset; None = every scene."""
+    max_pairs: int | None = None
+    """Evaluate only the first N source-target pairs (scene by scene, file order); None = all."""
+    width: int | None = None
+    """Target (evaluation) width in pixels; None = the model's training width (source views always stay at the
+    training resolution)."""
+    height: int | None = None
+    """Target (evaluation) height in pixels; None = the model's training height."""
+    label_set: str | None = field(default=None, metadata={"choices": LABEL_SET_NAMES})
+    """Label set of the evaluation; None = the model's training label set."""
+    camera_noise_deg: float = 0.0
+    """Perturb each source camera's rotation by U[-A, A] degrees about its own X, Y, Z axes (seeded: the same draws
+    for every model)."""
+    camera_noise_translation: float = 0.0
+    """Also shift each source camera by U[-T, T] metres along its own axes (viewseg-robustness: at every level > 0)."""
+    noise_seed: int = 0
+    """Seed of the camera noise (the same noise for every model)."""
+    device: str = "auto"
+    """``auto`` (CUDA when present, else CPU), ``cpu``, ``cuda`` or ``cuda:N``."""
+    no_progress: bool = False
+    """No progress bars."""
+
+
+def add_eval_arguments(parser: argparse.ArgumentParser, *names: str, rename: Mapping[str, str] | None = None,
+                       required: Sequence[str] = ()) -> None:
+    """Add the options of the :class:`EvalOptions` fields ``names``, in that order: ``dataset`` is a positional
+    argument, every other field ``--kebab-case`` of its name; ``rename`` maps a field to another option name
+    (``{"dataset": "--dataset"}``), ``required`` lists options that must be given."""
+    rename = rename or {}
+    flags = {rename.get(n, n if n == "dataset" else "--" + n.replace("_", "-")): n for n in names}
+    add_config_arguments(parser, EvalOptions, flags, required=required)

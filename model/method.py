@@ -1,0 +1,78 @@
+"""The method interface: what training and evaluation need from a novel-view method, and nothing more.
+
+A method is an ``nn.Module`` that
+
+* is built from its config dataclass (``config_cls``; ``from_config``), which a checkpoint stores with the name
+  the method was trained under (:mod:`viewseg.model.checkpoint`, :mod:`viewseg.model.registry`);
+* names its training data (``trains_on``): ``"pairs"`` (:class:`viewseg.data.pairs.PairSample` batches: source
+  views + sampled target and source rays) or ``"views"`` (:class:`viewseg.data.views.ViewBatch`: single views);
+* gives its loss on one such batch (:meth:`loss` -> an object with ``total``, a 0-dim tensor to back-propagate,
+  and ``as_dict()``, every term as a float for logging, ``"total"`` included);
+* predicts a target view of a pair (:meth:`predict` -> :class:`TargetPrediction`) from the pair's sources, with
+  the source cameras it is given (exact or noisy); what else of the sample it may look at is the method's rule
+  (the oracle sees the target image, by definition; ViewSeg never does).
+
+One trainer (:mod:`viewseg.train.trainer`) and one evaluation loop (:mod:`viewseg.eval.evaluate`) serve every
+method. ARCHITECTURE.md shows a complete toy method.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+#: The kinds of training data a method can ask for.
+TRAINS_ON = ("pairs", "views")
+
+
+@dataclass
+class TargetPrediction:
+    """A method's prediction of one whole target view at H x W (numpy, on the CPU)."""
+
+    semantic: np.ndarray
+    """(H, W) int64 class ids of the label set; :data:`viewseg.labelmaps.NO_PREDICTION` where the method has none."""
+    depth: np.ndarray
+    """(H, W) float32 planar depth in metres; 0 where the method has none."""
+    rgb: np.ndarray | None = None
+    """(H, W, 3) float32 colour in [0, 1], or None for methods that do not predict colour."""
+
+
+@dataclass
+class MethodLoss:
+    """A loss for methods without a typed loss of their own: the total and its named terms."""
+
+    total: Any
+    """0-dim tensor with the graph."""
+    terms: dict[str, float]
+    """Every term as a float, for logging."""
+
+    def as_dict(self) -> dict[str, float]:
+        return {"total": float(self.total.detach()), **self.terms}
+
+
+class Method:
+    """Mixin of every method (with ``torch.nn.Module``); see the module docstring."""
+
+    config_cls: ClassVar[type]
+    """The config dataclass the method is built from."""
+    trains_on: ClassVar[str]
+    """``"pairs"`` or ``"views"`` (:data:`TRAINS_ON`)."""
+    reseed_per_rank: ClassVar[bool] = True
+    """The trainer reseeds torch with ``seed + 1 + rank`` after building the model, so that every process draws
+    its own training randomness. The 2D network keeps False: its runs then reproduce earlier versions bit for bit."""
+
+    @classmethod
+    def from_config(cls, cfg: Any) -> "Method":
+        """The method with fresh weights."""
+        return cls(cfg)
+
+    def loss(self, batch: Any):
+        """The training loss of one batch of ``trains_on`` data (module docstring)."""
+        raise NotImplementedError
+
+    def predict(self, sample: Any, src_c2w, height: int, width: int) -> TargetPrediction:
+        """The whole target view of ``sample`` (an unbatched PairSample with its full target) at ``height`` x
+        ``width``, with ``src_c2w`` (V, 4, 4) as the source cameras; eval mode, no gradients."""
+        raise NotImplementedError

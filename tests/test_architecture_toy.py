@@ -1,0 +1,51 @@
+"""The toy method of ARCHITECTURE.md, exactly as printed there: registered, trained 2 steps, evaluated."""
+
+import re
+import types
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from viewseg.model.checkpoint import load_checkpoint
+from viewseg.model.registry import METHODS, load_method, register_method
+
+
+def toy_code() -> str:
+    text = (Path(__file__).resolve().parents[1] / "ARCHITECTURE.md").read_text()
+    (code,) = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    return code
+
+
+def toy_module():
+    mod = types.ModuleType("toy_constant_method")
+    exec(compile(toy_code(), "ARCHITECTURE.md", "exec"), mod.__dict__)
+    return mod
+
+
+def test_toy_method_trains_and_evaluates(tiny_dataset_dir, tmp_path):
+    from viewseg.eval.evaluate import eval_dataset, evaluate
+    from viewseg.train.config import DataConfig, OptimConfig, run_config_class
+    from viewseg.train.trainer import train
+
+    toy = toy_module()
+    assert len([ln for ln in toy_code().splitlines() if ln.strip()]) <= 24  # imports included
+    register_method("constant", toy.Constant)
+    try:
+        cfg = run_config_class("constant")(
+            method="constant", model=toy.ConstantConfig(41), data=DataConfig(root=str(tiny_dataset_dir), width=64,
+                                                                             height=48),
+            optim=OptimConfig(steps=2, batch_size=2, lr=0.1, log_every=1, checkpoint_every=1, preview_every=0),
+            out_dir=str(tmp_path / "run"), cpu_threads=1)
+        result = train(cfg, progress=False, log=lambda m: None)
+        assert result.step == 2 and [r["step"] for r in result.history] == [1, 2]
+        assert result.history[1]["loss"] < result.history[0]["loss"]
+        ckpt = load_checkpoint(tmp_path / "run")
+        assert ckpt.config["method"] == "constant" and ckpt.step == 2
+        model, run_cfg = load_method(tmp_path / "run")
+        assert isinstance(model, toy.Constant) and torch.equal(model.depth, result.model.depth.cpu())
+        ds = eval_dataset(tiny_dataset_dir, run_cfg, max_pairs=2)
+        res = evaluate(model, ds, progress=False)
+        assert res.num_pairs == 2 and np.isfinite(res.depth.l1)
+    finally:
+        METHODS.pop("constant")
