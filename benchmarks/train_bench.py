@@ -1,11 +1,17 @@
-"""Training-step and inference speed of ViewSeg per preset, on synthetic inputs of each preset's shapes.
+"""Training-step speed of ViewSeg against the machine's limit, per setting and per speed option.
 
 One step = encode the 4 source views once + coarse and fine passes over target and source-view rays + loss +
-backward + Adam. Median of ``--steps`` timed steps after one warm-up. Full-image inference uses
-``render_image`` (chunked, no grad); at 1024x768 only ``--chunks`` chunks are timed and the whole image is
-extrapolated (marked as such). Prints markdown tables.
+backward + Adam, on synthetic inputs of the setting's shapes. Settings: the presets, and ``pixelnerf`` (the side by
+side setting of benchmarks/pixelnerf_bench.py: 4 sources 96x128, ResNet-34, 512 target rays, 64 + 64 samples).
+Variants: float32 eager, CPU bfloat16 autocast, torch.compile of the point MLP, both. The variants run interleaved
+over ``--rounds`` rounds (the machines are noisy); each row keeps its best round's median step.
 
-    python benchmarks/train_bench.py [--presets cpu-tiny cpu-small paper] [--paper-rays 256] [--steps 3]
+Roofline columns: FLOPs of a step (torch.utils.flop_counter: matmuls and convolutions, forward + backward; the
+MLP's forward count is checked against a hand count), achieved GFLOP/s, and the fraction of the GEMM peak measured
+in the same run (float32 peak for float32 rows, bfloat16 peak for bfloat16 rows). Then a per-part profile of one
+step of the fastest and the plain variant: encoder, feature sampling, MLP, rendering, backward.
+
+    python benchmarks/train_bench.py [--settings cpu-small pixelnerf] [--steps 2] [--rounds 2]
 """
 
 from __future__ import annotations
@@ -15,19 +21,50 @@ import datetime
 import os
 import platform
 import statistics
+import sys
 import time
+from dataclasses import dataclass
+from pathlib import Path
 
 import torch
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # roofline.py beside this script
+import roofline  # noqa: E402
+
+
+@dataclass(frozen=True)
+class Variant:
+    name: str
+    bf16: bool
+    compile: bool
+
+
+VARIANTS = (Variant("fp32", False, False), Variant("bf16 autocast", True, False),
+            Variant("compile", False, True), Variant("compile + bf16", True, True))
+
+
+def setting(name: str, paper_rays: int):
+    from viewseg.core.config import apply_overrides
+    from viewseg.train.config import preset
+
+    if name == "pixelnerf":
+        return apply_overrides(preset("cpu-small"), ["model.n_coarse=64", "model.n_fine=64",
+                                                     "data.rays_per_image=512", "data.source_rays_per_image=0"])
+    cfg = preset(name)
+    if name == "paper" and paper_rays:
+        scale = paper_rays / cfg.data.rays_per_image
+        cfg = apply_overrides(cfg, [f"data.rays_per_image={paper_rays}",
+                                    f"data.source_rays_per_image={max(1, int(cfg.data.source_rays_per_image * scale))}"])
+    return cfg
+
 
 def make_inputs(cfg, B: int = 1):
-    """Random source views around a room-sized volume, with the preset's resolution and ray counts."""
-    from viewseg.model import Rays
+    """Random source views around a room-sized volume, with the setting's resolution and ray counts."""
     from viewseg.core.camera import Intrinsics, look_at_opencv
+    from viewseg.model import Rays
 
     W, H, V = cfg.data.width, cfg.data.height, 4
-    intr = Intrinsics.from_hfov(W, H, 60.0)
-    K = torch.tensor(intr.K, dtype=torch.float32)
+    K = torch.tensor(Intrinsics.from_hfov(W, H, 60.0).K, dtype=torch.float32)
     c2w = torch.stack([torch.tensor(look_at_opencv([2 * (v % 2) - 1, 2 * (v // 2) - 1, 1.5], [0, 0, 1.2]),
                                     dtype=torch.float32) for v in range(V)])  # (V, 4, 4)
     R = cfg.data.rays_per_image + V * cfg.data.source_rays_per_image
@@ -38,89 +75,112 @@ def make_inputs(cfg, B: int = 1):
     return src_rgb, K.expand(B, V, 3, 3), c2w.expand(B, V, 4, 4), rays, R
 
 
-def time_steps(cfg, steps: int) -> tuple[float, int]:
+def make_step(cfg, variant: Variant):
+    """(step function, rays per step); the model and Adam are built with seed 0."""
     from viewseg.model import ViewSeg
-    from viewseg.train.losses import viewseg_loss
+    from viewseg.model.losses import viewseg_loss
 
+    torch.manual_seed(0)
     model = ViewSeg(cfg.model)
+    if variant.compile:
+        model.compile_point_mlps()
     opt = torch.optim.Adam(model.parameters(), lr=cfg.optim.lr)
     src_rgb, K, c2w, rays, R = make_inputs(cfg)
     Rt = cfg.data.rays_per_image
     tgt_rgb, tgt_sem = torch.rand(1, R, 3), torch.randint(0, cfg.model.num_classes, (1, R))
-    times = []
-    for i in range(steps + 1):
-        t0 = time.perf_counter()
-        out = model(src_rgb, K, c2w, rays, perturb=True)
-        loss = viewseg_loss(out, tgt_rgb[:, :Rt], tgt_sem[:, :Rt], tgt_rgb[:, Rt:], tgt_sem[:, Rt:]).total
+
+    def step():
+        with torch.autocast("cpu", torch.bfloat16, enabled=variant.bf16):
+            out = model(src_rgb, K, c2w, rays, perturb=True)
+            loss = viewseg_loss(out, tgt_rgb[:, :Rt], tgt_sem[:, :Rt], tgt_rgb[:, Rt:], tgt_sem[:, Rt:]).total
         opt.zero_grad()
         loss.backward()
         opt.step()
-        if i:  # the first step warms up
-            times.append(time.perf_counter() - t0)
-    return statistics.median(times), R
+
+    return step, R, model
 
 
-def time_image(cfg, width: int, height: int, max_chunks: int | None, chunk: int = 4096) -> tuple[float, bool]:
-    """Seconds for one full target image at width x height (extrapolated from max_chunks chunks if given)."""
-    from viewseg.model import ViewSeg, render_image
-    from viewseg.core.camera import Intrinsics, look_at_opencv
-
-    model = ViewSeg(cfg.model).eval()
-    src_rgb, K, c2w, _, _ = make_inputs(cfg)
-    intr = Intrinsics.from_hfov(width, height, 60.0)
-    K_t = torch.tensor(intr.K, dtype=torch.float32)
-    c2w_t = torch.tensor(look_at_opencv([0, 0, 1.5], [1, 1, 1.2]), dtype=torch.float32)
-    total = width * height
-    if max_chunks is None or max_chunks * chunk >= total:
+def median_step(step, n: int) -> float:
+    times = []
+    for _ in range(n):
         t0 = time.perf_counter()
-        render_image(model, src_rgb[0], K[0], c2w[0], K_t, c2w_t, height, width, chunk=chunk)
-        return time.perf_counter() - t0, False
-    rows = max(1, (max_chunks * chunk) // width)  # time a band of full rows, same per-ray cost
-    K_band = K_t.clone()
-    t0 = time.perf_counter()
-    render_image(model, src_rgb[0], K[0], c2w[0], K_band, c2w_t, rows, width, chunk=chunk)
-    dt = time.perf_counter() - t0
-    return dt * total / (rows * width), True
+        step()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def check_flop_count(cfg) -> tuple[int, int]:
+    """(flop_counter, hand count) of one forward of the implicit function at 1000 points seen by 4 views."""
+    from viewseg.model.encoding import encoding_dim
+    from viewseg.model.mlp import ResnetFC
+
+    m = cfg.model
+    mlp = ResnetFC(encoding_dim(m.num_freqs, m.use_viewdirs), m.feature_dim, m.hidden, m.num_classes,
+                   m.trunk_blocks, m.combine_layer, m.n_head_blocks)
+    x = torch.randn(1, 4, 1000, encoding_dim(m.num_freqs, m.use_viewdirs))
+    z = torch.randn(1, 4, 1000, mlp.latent_dim)
+    with torch.no_grad():
+        counted = roofline.count_flops(lambda: mlp(x, z))
+    return counted, roofline.mlp_flops(m, 1000, 4)
 
 
 def main() -> None:
-    from viewseg.core.config import apply_overrides
-    from viewseg.train.config import preset
-
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--presets", nargs="+", default=["cpu-tiny", "cpu-small", "paper"], help="presets to time")
+    ap.add_argument("--settings", nargs="+", default=["cpu-small", "pixelnerf"],
+                    help="presets (cpu-tiny, cpu-small, paper) and/or pixelnerf")
+    ap.add_argument("--variants", nargs="+", default=[v.name for v in VARIANTS], choices=[v.name for v in VARIANTS],
+                    help="speed options to compare")
     ap.add_argument("--paper-rays", type=int, default=256,
                     help="target rays of the paper preset on CPU (its source-view rays scaled alike)")
-    ap.add_argument("--steps", type=int, default=3, help="timed steps per preset (median)")
-    ap.add_argument("--chunks", type=int, default=2, help="chunks timed for the 1024x768 image (extrapolated)")
+    ap.add_argument("--steps", type=int, default=2, help="timed steps per variant and round (median)")
+    ap.add_argument("--rounds", type=int, default=2, help="interleaved rounds (best kept)")
     ap.add_argument("--threads", type=int, default=0, help="torch threads (0 = default)")
     args = ap.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
+    from viewseg.model import tune_cpu_allocator
+
+    tune_cpu_allocator()  # as viewseg-train does on a CPU
     print(f"# train_bench: {datetime.date.today()}, {platform.node()} ({os.cpu_count()} cores), "
-          f"torch {torch.__version__}, {torch.get_num_threads()} threads, CPU\n")
-    print("| preset | backbone | resolution | rays/step | samples | s/step | rays/s |")
-    print("|---|---|---|---|---|---|---|")
-    small = None
-    for name in args.presets:
-        cfg = preset(name)
-        if name == "paper" and args.paper_rays:
-            scale = args.paper_rays / cfg.data.rays_per_image
-            cfg = apply_overrides(cfg, [f"data.rays_per_image={args.paper_rays}",
-                                        f"data.source_rays_per_image={max(1, int(cfg.data.source_rays_per_image * scale))}"])
-        if name == "cpu-small":
-            small = cfg
-        s, R = time_steps(cfg, args.steps)
-        note = " (rays reduced)" if name == "paper" and args.paper_rays else ""
-        print(f"| {name}{note} | {cfg.model.backbone} | {cfg.data.width}x{cfg.data.height} | {R} | "
-              f"{cfg.model.n_coarse}+{cfg.model.n_fine} | {s:.2f} | {R / s:.0f} |")
-    if small is not None:
-        print("\n| full-image inference (cpu-small model) | seconds |")
-        print("|---|---|")
-        t, _ = time_image(small, small.data.width, small.data.height, None)
-        print(f"| {small.data.width}x{small.data.height} | {t:.1f} |")
-        t, extrap = time_image(small, 1024, 768, args.chunks)
-        print(f"| 1024x768 | {t:.0f}{' (extrapolated from a band of rows)' if extrap else ''} |")
+          f"torch {torch.__version__}, {torch.get_num_threads()} threads, CPU, tuned allocator\n")
+    peaks = roofline.gemm_peak()
+    print("| GEMM (same run) | GFLOP/s |\n|---|---|")
+    for k, v in peaks.items():
+        print(f"| {k} | {v:.0f} |")
+    counted, by_hand = check_flop_count(setting(args.settings[0], args.paper_rays))
+    print(f"\nMLP forward, 1000 points x 4 views: flop_counter {counted / 1e9:.3f} GFLOP, by hand "
+          f"{by_hand / 1e9:.3f} GFLOP\n")
+    variants = [v for v in VARIANTS if v.name in args.variants]
+    print("| setting | variant | rays/step | samples | GFLOP/step | warm-up (s) | s/step | rays/s | GFLOP/s | "
+          "% of peak |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for name in args.settings:
+        cfg = setting(name, args.paper_rays)
+        steps, warm = {}, {}
+        for v in variants:
+            steps[v.name], R, _ = make_step(cfg, v)
+            t0 = time.perf_counter()
+            steps[v.name]()  # warm-up (compilation for the compiled variants)
+            warm[v.name] = time.perf_counter() - t0
+        flops = roofline.count_flops(make_step(cfg, VARIANTS[0])[0])
+        best = {v.name: float("inf") for v in variants}
+        for _ in range(args.rounds):
+            for v in variants:
+                best[v.name] = min(best[v.name], median_step(steps[v.name], args.steps))
+        for v in variants:
+            s = best[v.name]
+            pk = roofline.peak(peaks, "bf16" if v.bf16 else "fp32")
+            print(f"| {name} | {v.name} | {R} | {cfg.model.n_coarse}+{cfg.model.n_fine} | {flops / 1e9:.0f} | "
+                  f"{warm[v.name]:.1f} | {s:.2f} | {R / s:.0f} | {flops / s / 1e9:.1f} | "
+                  f"{100 * flops / s / 1e9 / pk:.0f}% |")
+        fastest = min(variants, key=lambda v: best[v.name])
+        print(f"\n| {name}: seconds per part, one profiled step | " + " | ".join(
+            f"{v.name}" for v in dict.fromkeys([variants[0], fastest])) + " |")
+        print("|---|" + "---|" * len(dict.fromkeys([variants[0], fastest])))
+        parts = [roofline.part_times(steps[v.name]) for v in dict.fromkeys([variants[0], fastest])]
+        for row in parts[0]:
+            print(f"| {row} | " + " | ".join(f"{p[row]:.2f}" for p in parts) + " |")
+        print()
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--save-predictions", type=Path, default=None, metavar="DIR",
                    help="also write each target's predicted class ids (uint8 PNG) and depth (uint16 mm PNG)")
     add_eval_arguments(p, "dataset", "scenes", "max_pairs", "width", "height", "label_set", "camera_noise_deg",
-                       "camera_noise_translation", "noise_seed", "device", "no_progress")
+                       "camera_noise_translation", "noise_seed", "inference", "method", "device", "no_progress")
     return p
 
 
@@ -33,18 +33,19 @@ def main(argv: list[str] | None = None) -> int:
     from viewseg.eval.metrics import markdown_table
     from viewseg.model import prepare_device
     from viewseg.model.checkpoint import CheckpointError, resolve_checkpoint
+    from viewseg.model.registry import UnknownMethodError
     from viewseg.data.layout import DatasetFolderError
     from viewseg.trajectories.noise import CameraNoise
 
     device = prepare_device(args.device)  # on CPU: about 40% faster model evaluation (viewseg.model.runtime)
     try:
         ckpt_path = resolve_checkpoint(args.checkpoint)
-        model, run_cfg = load_model(ckpt_path, device)
+        model, run_cfg = load_model(ckpt_path, device, args.method, inference=args.inference)
         size = None
         if args.width or args.height:
             size = (args.width or run_cfg["data"]["width"], args.height or run_cfg["data"]["height"])
         ds = eval_dataset(args.dataset, run_cfg, args.scenes, args.label_set, size, args.max_pairs)
-    except (CheckpointError, DatasetFolderError) as e:
+    except (CheckpointError, DatasetFolderError, UnknownMethodError) as e:
         print(f"viewseg-eval: {e}", file=sys.stderr)
         return 2
     noise = CameraNoise(args.camera_noise_deg, args.camera_noise_translation, args.noise_seed)
@@ -52,7 +53,8 @@ def main(argv: list[str] | None = None) -> int:
     run_dir = ckpt_path.parent.parent if ckpt_path.parent.name == "checkpoints" else ckpt_path.parent
     suffix = f"-noise{args.camera_noise_deg:g}" if args.camera_noise_deg else ""
     out = args.out or run_dir / "eval" / f"{Path(args.dataset).resolve().name}{suffix}"
-    js, md = write_report(result, out, run_dir.name)
+    js, md = write_report(result, out, run_dir.name, {"method": args.method or run_cfg.get("method"),
+                                                      "inference": args.inference})
     print(markdown_table({run_dir.name: (result.semantic, result.depth)}))
     print(f"wrote {js} and {md}")
     return 0

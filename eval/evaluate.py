@@ -46,12 +46,23 @@ class EvalResult:
 
 
 def load_model(checkpoint: str | Path, device: str | torch.device = "cpu", method: str | None = None,
-               overrides: dict | None = None):
+               overrides: dict | None = None, inference: str = "fast"):
     """The method of a training checkpoint (file or run folder), in eval mode, and the run's config dict
-    (:func:`viewseg.model.registry.load_method`: ``method`` evaluates shared weights as another method)."""
+    (:func:`viewseg.model.registry.load_method`: ``method`` evaluates shared weights as another method).
+
+    ``inference`` (:data:`viewseg.eval.options.INFERENCE_MODES`): ``fast`` keeps the model's default
+    :class:`~viewseg.model.inference.InferenceConfig`, ``exact`` sets :data:`~viewseg.model.inference.EXACT`
+    (methods without whole-image rendering ignore it)."""
+    from viewseg.eval.options import INFERENCE_MODES
+    from viewseg.model.inference import EXACT, InferenceConfig
     from viewseg.model.registry import load_method
 
-    return load_method(checkpoint, method, overrides, device)
+    if inference not in INFERENCE_MODES:
+        raise ValueError(f"inference must be one of {INFERENCE_MODES}, got {inference!r}")
+    model, cfg = load_method(checkpoint, method, overrides, device)
+    if hasattr(model, "inference"):
+        model.inference = EXACT if inference == "exact" else InferenceConfig()
+    return model, cfg
 
 
 def source_poses(sample, noise: CameraNoise | None):

@@ -15,6 +15,9 @@ from dataclasses import dataclass, field
 from viewseg.core.config import add_config_arguments
 from viewseg.labelmaps import LABEL_SET_NAMES
 
+#: ``--inference`` modes of ViewSeg's whole-image rendering (mapped to configs by :func:`viewseg.eval.evaluate.load_model`).
+INFERENCE_MODES = ("fast", "exact")
+
 
 @dataclass
 class EvalOptions:
@@ -40,6 +43,13 @@ class EvalOptions:
     """Also shift each source camera by U[-T, T] metres along its own axes (viewseg-robustness: at every level > 0)."""
     noise_seed: int = 0
     """Seed of the camera noise (the same noise for every model)."""
+    inference: str = field(default="fast", metadata={"choices": INFERENCE_MODES})
+    """How ViewSeg renders whole targets: ``fast`` (early ray termination, fine samples only where the coarse pass
+    put weight, a bfloat16 point MLP where the hardware is fast at it; viewseg.model.inference) or ``exact`` (every
+    sample in float32, as in training)."""
+    method: str | None = None
+    """Evaluate the checkpoint's weights as this registered method (viewseg.model.registry, e.g. ``oracle`` for a
+    seg2d checkpoint); None = the method it was trained as."""
     device: str = "auto"
     """``auto`` (CUDA when present, else CPU), ``cpu``, ``cuda`` or ``cuda:N``."""
     no_progress: bool = False

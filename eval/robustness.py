@@ -49,6 +49,7 @@ class StudySettings:
     label_set: str | None
     noise_seed: int
     translation_m: float
+    inference: str = "fast"
 
 
 @dataclass(frozen=True)
@@ -163,6 +164,7 @@ def run_study(
     noise_seed: int = 0,
     translation_m: float = 0.0,
     device: str = "cpu",
+    inference: str = "fast",
     progress: bool = True,
     log: Callable[[str], None] = print,
 ) -> RobustnessResult:
@@ -171,6 +173,7 @@ def run_study(
     Args:
         checkpoints: ``{model name: checkpoint file or run folder}``, in table order.
         size: (width, height) of the evaluation; default each run's training resolution.
+        inference: ViewSeg's whole-image rendering, ``fast`` or ``exact`` (:func:`viewseg.eval.evaluate.load_model`).
     """
     from viewseg.eval.evaluate import EvalResult, eval_dataset, evaluate, load_model, write_report
     from viewseg.model.checkpoint import resolve_checkpoint
@@ -178,7 +181,7 @@ def run_study(
     out = Path(out_dir)
     settings = StudySettings(str(Path(dataset).resolve()), list(scenes) if scenes else None, max_pairs,
                              size[0] if size else None, size[1] if size else None, label_set, int(noise_seed),
-                             float(translation_m))
+                             float(translation_m), inference)
     levels = sorted(float(a) for a in levels)
     rows: list[RobustnessRow] = []
     for name, ckpt in checkpoints.items():
@@ -189,7 +192,7 @@ def run_study(
             doc = _load_saved(level_dir / "metrics.json", settings, _checkpoint_id(ckpt_path))
             if doc is None:
                 if model is None:
-                    model, run_cfg = load_model(ckpt_path, device)
+                    model, run_cfg = load_model(ckpt_path, device, inference=inference)
                     ds = eval_dataset(dataset, run_cfg, scenes, label_set, size, max_pairs)
                 log(f"robustness: {name} at {level:g} deg ({len(ds)} pairs)")
                 noise = CameraNoise(level, translation_m if level > 0 else 0.0, noise_seed)

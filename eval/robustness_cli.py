@@ -28,7 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated rotation noise levels a in degrees (per camera axis)")
     p.add_argument("--out", type=Path, default=Path("robustness"), help="study folder")
     add_eval_arguments(p, "dataset", "camera_noise_translation", "noise_seed", "scenes", "max_pairs", "width",
-                       "height", "label_set", "device", "no_progress",
+                       "height", "label_set", "inference", "device", "no_progress",
                        rename={"dataset": "--dataset", "camera_noise_translation": "--noise-translation"},
                        required=["--dataset"])
     return p
@@ -54,7 +54,8 @@ def main(argv: list[str] | None = None) -> int:
     device = prepare_device(args.device)
     try:
         result = run_study(models, args.dataset, levels, args.out, args.scenes, args.max_pairs, size, args.label_set,
-                           args.noise_seed, args.noise_translation, device, progress=not args.no_progress)
+                           args.noise_seed, args.noise_translation, device, args.inference,
+                           progress=not args.no_progress)
     except (CheckpointError, DatasetFolderError) as e:
         print(f"viewseg-robustness: {e}", file=sys.stderr)
         return 2

@@ -25,7 +25,7 @@ def _model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("checkpoint", help="checkpoint file or training run folder (uses checkpoints/last.ckpt)")
     add_eval_arguments(p, "dataset")
     p.add_argument("--scene", required=True, help="scene folder name in the dataset")
-    add_eval_arguments(p, "width", "height", "label_set", "device", "no_progress")
+    add_eval_arguments(p, "width", "height", "label_set", "inference", "device", "no_progress")
 
 
 def build_figures_parser() -> argparse.ArgumentParser:
@@ -104,7 +104,7 @@ def _load(args):
     from viewseg.model.checkpoint import resolve_checkpoint
 
     device = prepare_device(args.device)
-    model, run_cfg = load_model(resolve_checkpoint(args.checkpoint), device)
+    model, run_cfg = load_model(resolve_checkpoint(args.checkpoint), device, inference=args.inference)
     size = None
     if args.width or args.height:  # one of them given: the other stays the run's
         size = (args.width or run_cfg["data"]["width"], args.height or run_cfg["data"]["height"])

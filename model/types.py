@@ -123,6 +123,8 @@ class ImageResult:
     ``depth`` (H, W): planar z-depth, metres.
     ``rgb`` (H, W, 3): colour in [0, 1].
     ``acc`` (H, W): accumulated opacity in [0, 1].
+    ``points_evaluated``: implicit-function evaluations of the fast path (None on the exact path, which evaluates
+    every sample: H * W * (2 n_coarse + n_fine) with a fine pass).
     """
 
     semantic: torch.Tensor
@@ -130,3 +132,4 @@ class ImageResult:
     depth: torch.Tensor
     rgb: torch.Tensor
     acc: torch.Tensor
+    points_evaluated: int | None = None

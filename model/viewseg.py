@@ -10,13 +10,15 @@ from __future__ import annotations
 
 import torch
 from torch import nn
+from torch.profiler import record_function
 
 from viewseg.core.camera_torch import pixel_grid, rays_for_pixels, rotate_to_camera, world_to_camera
 from viewseg.model.config import ModelConfig
 from viewseg.model.encoder import FEATURE_STRIDE, SegmentationEncoder
 from viewseg.model.encoding import encoding_dim, point_encoding
+from viewseg.model.inference import InferenceConfig, PassRunner, render_chunk
 from viewseg.model.method import Method, TargetPrediction
-from viewseg.model.mlp import ResnetFC
+from viewseg.model.mlp import CompiledMLP, ResnetFC
 from viewseg.model.projection import project_to_grid, sample_features
 from viewseg.model.rendering import volume_render
 from viewseg.model.sampling import importance_samples, stratified_samples
@@ -38,6 +40,8 @@ class ViewSeg(nn.Module, Method):
         self.encoder = SegmentationEncoder(cfg.backbone, cfg.feature_dim, cfg.encoder_weights)
         self.mlp_coarse = self._make_mlp()
         self.mlp_fine = self._make_mlp() if cfg.n_fine > 0 and cfg.separate_fine_mlp else None
+        self.inference = InferenceConfig()
+        """How :func:`render_image` (and so :meth:`predict`) evaluates whole images; not part of the weights."""
 
     def _make_mlp(self) -> ResnetFC:
         cfg = self.cfg
@@ -56,6 +60,15 @@ class ViewSeg(nn.Module, Method):
         """The implicit function of the coarse (False) or fine (True) pass."""
         return self.mlp_fine if fine and self.mlp_fine is not None else self.mlp_coarse
 
+    def compile_point_mlps(self) -> None:
+        """Evaluate the implicit functions through ``torch.compile`` from now on (training and :meth:`query_points`;
+        parameters shared, nothing in the state dict changes). See :class:`viewseg.model.mlp.CompiledMLP`."""
+        self.__dict__["_compiled_mlps"] = {fine: CompiledMLP(self.mlp(fine)) for fine in (False, True)}
+
+    def _point_mlp(self, fine: bool):
+        compiled = self.__dict__.get("_compiled_mlps")
+        return compiled[fine] if compiled else self.mlp(fine)
+
     # ----------------------------------------------------------------------------------------------- encoding
     def encode(self, src_rgb: torch.Tensor) -> SourceFeatures:
         """(B, V, 3, H, W) RGB in [0, 1], H and W divisible by 16 -> features (B, V, C, H/4, W/4).
@@ -65,7 +78,8 @@ class ViewSeg(nn.Module, Method):
         if src_rgb.ndim != 5 or src_rgb.shape[2] != 3:
             raise ValueError(f"src_rgb must be (B, V, 3, H, W), got {tuple(src_rgb.shape)}")
         b, v, _, h, w = src_rgb.shape
-        feats = self.encoder(src_rgb.reshape(b * v, 3, h, w))  # (B*V, C, H/4, W/4)
+        with record_function("viewseg.encoder"):
+            feats = self.encoder(src_rgb.reshape(b * v, 3, h, w))  # (B*V, C, H/4, W/4)
         if feats.shape[-2:] != (h // FEATURE_STRIDE, w // FEATURE_STRIDE):
             raise RuntimeError(f"encoder returned {tuple(feats.shape)} for {h}x{w} inputs, expected stride 4")
         return SourceFeatures(features=feats.reshape(b, v, *feats.shape[1:]), image_size=(h, w))  # (B, V, C, h, w)
@@ -100,15 +114,24 @@ class ViewSeg(nn.Module, Method):
         src_c2w: torch.Tensor,
         points: torch.Tensor,
         viewdirs: torch.Tensor,
+        mlp=None,
     ) -> PointOutputs:
+        """The pass's implicit function (or ``mlp``, e.g. a compiled bfloat16 copy whose dtype ``latent`` shares)
+        at points (B, R, S, 3); outputs in the points' dtype."""
+        mlp = mlp if mlp is not None else self._point_mlp(fine)
         b, r, s, _ = points.shape
-        points_cam = world_to_camera(points.reshape(b, 1, r * s, 3), src_c2w)  # (B, V, R*S, 3)
-        _, grid, valid = project_to_grid(points_cam, src_K, feats.image_size)  # (B, V, R*S, 2), (B, V, R*S)
         maps, bias = latent
-        z_terms = sample_features(maps, grid, valid, offset=bias)  # (B, V, R*S, L): lin_z terms incl. bias
-        x = self._encode_points(points_cam, viewdirs, src_c2w, s)  # (B, V, R*S, d_in)
-        rgb, sigma, logits = self.mlp(fine)(x, z_terms)  # (B, R*S, 3), (B, R*S), (B, R*S, K)
-        return PointOutputs(rgb.reshape(b, r, s, 3), sigma.reshape(b, r, s), logits.reshape(b, r, s, -1))
+        with record_function("viewseg.feature_sampling"):
+            points_cam = world_to_camera(points.reshape(b, 1, r * s, 3), src_c2w)  # (B, V, R*S, 3)
+            _, grid, valid = project_to_grid(points_cam, src_K, feats.image_size)  # (B, V, R*S, 2), (B, V, R*S)
+            z_terms = sample_features(maps, grid, valid, offset=bias)  # (B, V, R*S, L): lin_z terms incl. bias
+        with record_function("viewseg.mlp"):
+            x = self._encode_points(points_cam, viewdirs, src_c2w, s)  # (B, V, R*S, d_in)
+            dtype = maps.dtype  # the MLP's (a bf16 copy gets bf16 maps, :mod:`viewseg.model.inference`)
+            rgb, sigma, logits = mlp(x.to(dtype), z_terms.to(dtype))  # (B, R*S, 3), (B, R*S), (B, R*S, K)
+        out_dtype = points.dtype  # float32 (or float64) whatever the MLP's precision
+        return PointOutputs(rgb.reshape(b, r, s, 3).to(out_dtype), sigma.reshape(b, r, s).to(out_dtype),
+                            logits.reshape(b, r, s, -1).to(out_dtype))
 
     def query_points(
         self,
@@ -143,7 +166,8 @@ class ViewSeg(nn.Module, Method):
         viewdirs = rays.dirs / ray_norm[..., None]  # (B, R, 3) unit
         points = rays.origins[:, :, None] + t_vals[..., None] * rays.dirs[:, :, None]  # (B, R, S, 3)
         out = self._query(fine, latent, feats, src_K, src_c2w, points, viewdirs)
-        return volume_render(out.sigma, out.rgb, out.semantic_logits, t_vals, ray_norm)
+        with record_function("viewseg.rendering"):
+            return volume_render(out.sigma, out.rgb, out.semantic_logits, t_vals, ray_norm)
 
     def _render(
         self,
@@ -234,6 +258,7 @@ def render_image(
     height: int,
     width: int,
     chunk: int = 4096,
+    inference: InferenceConfig | None = None,
 ) -> ImageResult:
     """Render a whole target view with bounded memory: encode once, then ``chunk`` rays at a time.
 
@@ -244,9 +269,13 @@ def render_image(
         src_rgb: (V, 3, H_s, W_s) source views in [0, 1]; src_K: (V, 3, 3) at (H_s, W_s); src_c2w: (V, 4, 4).
         K_t: (3, 3) target intrinsics at (height, width), which may differ from the source resolution.
         c2w_t: (4, 4) target ``c2w_opencv``.
+        inference: how to evaluate the samples (:mod:`viewseg.model.inference`); None = ``model.inference``
+            (default :class:`InferenceConfig`: early termination, fine samples where the coarse pass has weight,
+            bf16 MLP where fast). :data:`viewseg.model.inference.EXACT` evaluates every sample in float32.
     """
     if chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
+    cfg = inference if inference is not None else model.inference
     device = next(model.parameters()).device
     was_training = model.training
     model.eval()
@@ -259,9 +288,18 @@ def render_image(
             rays = Rays(*rays_for_pixels(K_t[None].to(device, dtype), c2w_t[None].to(device, dtype), uv.to(dtype)))
             _check_sources(feats, src_K_b, src_c2w_b, rays)
             latents = model._latent_maps(feats)
+            runners = None
+            if not cfg.is_exact:
+                mlp_dtype = cfg.mlp_dtype(device)
+                runners = {fine: PassRunner(model, fine, latent, mlp_dtype, cfg.compile)
+                           for fine, latent in latents.items()}
             parts = []
             for start in range(0, height * width, chunk):
-                res = model._render(feats, latents, src_K_b, src_c2w_b, rays.slice(start, start + chunk), False)
+                part = rays.slice(start, start + chunk)
+                if runners is None:
+                    res = model._render(feats, latents, src_K_b, src_c2w_b, part, False)
+                else:
+                    res = render_chunk(model, runners, cfg, feats, src_K_b, src_c2w_b, part)
                 parts.append(res.final)
     finally:
         model.train(was_training)
@@ -272,4 +310,5 @@ def render_image(
         depth=torch.cat([p.depth[0] for p in parts]).reshape(height, width),
         rgb=torch.cat([p.rgb[0] for p in parts]).reshape(height, width, 3),
         acc=torch.cat([p.acc[0] for p in parts]).reshape(height, width),
+        points_evaluated=None if runners is None else sum(r.points_evaluated for r in runners.values()),
     )

@@ -50,3 +50,20 @@ def test_bad_checkpoint_is_a_clear_error(tmp_path, tiny_dataset_dir, capsys):
 def test_missing_dataset_is_a_clear_error(tiny_run, tmp_path, capsys):
     assert eval_main([str(tiny_run), str(tmp_path / "no_dataset"), "--device", "cpu"]) == 2
     assert "dataset folder not found" in capsys.readouterr().err
+
+
+def test_inference_mode_and_method_options(tiny_run, tiny_dataset_dir, tmp_path, capsys):
+    """--inference exact renders every sample in float32 (recorded in the report); --method names a registered
+    method, an unknown one is a clear error."""
+    def run(name, *extra):
+        return eval_main([str(tiny_run), str(tiny_dataset_dir), "--max-pairs", "1", "--out", str(tmp_path / name),
+                          "--no-progress", "--device", "cpu", *extra])
+
+    assert run("exact", "--inference", "exact") == 0 and run("fast") == 0
+    exact = json.loads((tmp_path / "exact" / "metrics.json").read_text())
+    fast = json.loads((tmp_path / "fast" / "metrics.json").read_text())
+    assert (exact["inference"], fast["inference"], exact["method"]) == ("exact", "fast", "viewseg")
+    assert abs(exact["depth"]["l1"] - fast["depth"]["l1"]) < 0.5  # a 2-step model: close, not equal
+    assert run("other", "--method", "viewseg") == 0
+    assert run("bad", "--method", "no-such-method") == 2
+    assert "unknown method 'no-such-method'" in capsys.readouterr().err

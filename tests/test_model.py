@@ -27,6 +27,7 @@ from viewseg.model import (
     volume_render,
 )
 from viewseg.core.camera import Intrinsics, look_at_opencv, project_points
+from viewseg.model.inference import EXACT
 from viewseg.core.camera_torch import rays_for_pixels, world_to_camera
 
 from tests.reference.projection import sample_features_reference
@@ -339,15 +340,17 @@ def test_rendered_depth_is_planar_not_ray_length(tiny_model):
     cfg = tiny_config(n_coarse=61, n_fine=0, near=0.1, far=6.1)  # samples every 0.1 m
     model = ViewSeg(cfg).eval()
 
-    def wall(fine, latent, feats, src_K, src_c2w, points, viewdirs):
+    def wall(fine, latent, feats, src_K, src_c2w, points, viewdirs, mlp=None):
         solid = points[..., 2] >= 3.0 - 1e-4
         b, r, s = solid.shape
         return PointOutputs(torch.full((b, r, s, 3), 0.5), solid * 1e3, torch.zeros(b, r, s, cfg.num_classes))
 
     model._query = wall
     K = t32(Intrinsics.from_hfov(32, 24, 90.0).K)
-    img = render_image(model, torch.rand(1, 3, 48, 64), t32(SRC.K)[None], torch.eye(4)[None], K, torch.eye(4), 24, 32)
-    torch.testing.assert_close(img.depth, torch.full((24, 32), 3.0), atol=2e-3, rtol=0)
+    for inference in (EXACT, None):  # the exact path, then the default fast one (early termination at the wall)
+        img = render_image(model, torch.rand(1, 3, 48, 64), t32(SRC.K)[None], torch.eye(4)[None], K, torch.eye(4),
+                           24, 32, inference=inference)
+        torch.testing.assert_close(img.depth, torch.full((24, 32), 3.0), atol=2e-3, rtol=0)
 
 
 def test_released_quirk_uses_only_lin_in_lin_z_and_the_last_head_blocks():

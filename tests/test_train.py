@@ -476,3 +476,18 @@ def test_sources_at_their_own_resolution(tiny_dataset_dir):
     assert torch.allclose(b.src_K[:, 0, 0], a.src_K[:, 0, 0] * 2) and torch.allclose(b.src_K[:, 1, 1], a.src_K[:, 1, 1] * 3)
     assert (b.src_uv[:, 0] < 64).all() and (b.src_uv[:, 1] < 48).all() and (b.src_uv[:, 1] > 16).any()
     assert torch.equal(a.src_c2w, b.src_c2w)
+
+
+@pytest.mark.parametrize("option", ["cpu_amp", "compile"])
+def test_speed_options_train_and_report_themselves(option, tiny_dataset_dir, tmp_path, capsys):
+    """CPU bf16 autocast and torch.compile of the point MLP: two steps train, and the run log says which."""
+    cfg = tiny_cfg(tiny_dataset_dir, tmp_path / option, steps=2, log_every=1, checkpoint_every=1000,
+                   preview_every=0)
+    setattr(cfg, option, True)
+    result = train(cfg, progress=False)
+    assert result.step == 2 and all(np.isfinite(r["loss"]) for r in result.history)
+    log = capsys.readouterr().out + capsys.readouterr().err
+    if option == "cpu_amp":
+        assert "bfloat16 autocast" in log
+    else:
+        assert "_compiled_mlps" in result.model.__dict__

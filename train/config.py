@@ -103,7 +103,13 @@ class TrainConfig:
     """``auto`` (CUDA when present, else CPU), ``cpu``, ``cuda`` or ``cuda:N`` (ignored under torchrun: each
     process takes the GPU of its LOCAL_RANK)."""
     amp: bool = True
-    """Mixed precision on CUDA (torch.autocast; GradScaler with fp16); always off on CPU."""
+    """Mixed precision on CUDA (torch.autocast; GradScaler with fp16); on a CPU see ``cpu_amp``."""
+    cpu_amp: bool = False
+    """bfloat16 autocast on a CPU (oneDNN runs the matrix products on AMX where the CPU has it); losses stay
+    float32. Off by default: see the README's benchmark for its speed and loss curve against float32."""
+    compile: bool = False
+    """``torch.compile`` the implicit function (forward and backward; inductor needs a C++ compiler on a CPU and
+    falls back to eager with a warning). The first steps pay the compilation."""
     amp_dtype: str = field(default="auto", metadata={"choices": AMP_DTYPES})
     """Autocast dtype on CUDA: ``auto`` (bf16 when supported, else fp16), ``bf16`` or ``fp16``."""
     cpu_threads: int = 0

@@ -113,7 +113,9 @@ def resolve_device(name: str, info: DistInfo) -> torch.device:
 
 
 def amp_dtype(cfg: TrainConfig, device: torch.device) -> torch.dtype | None:
-    """Autocast dtype, or None for full precision (CPU, or ``amp`` off)."""
+    """Autocast dtype, or None for full precision (``amp`` off on CUDA, ``cpu_amp`` off on a CPU)."""
+    if device.type == "cpu":
+        return torch.bfloat16 if cfg.cpu_amp else None
     if device.type != "cuda" or not cfg.amp:
         return None
     if cfg.amp_dtype == "bf16" or (cfg.amp_dtype == "auto" and torch.cuda.is_bf16_supported()):
@@ -276,6 +278,11 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
     elif init_from is not None:
         ckpt_io.load_for_finetune(model, ckpt_io.load_checkpoint(init_from), log)
 
+    if cfg.compile:
+        if hasattr(model, "compile_point_mlps"):
+            model.compile_point_mlps()
+        else:
+            log(f"compile: method {cfg.method} has no compiled path; training eagerly")
     net: torch.nn.Module = _LossModule(model)
     if info.world_size > 1:
         net = torch.nn.parallel.DistributedDataParallel(
