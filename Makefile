@@ -11,11 +11,12 @@ DEMO_OUT ?= outputs/demo
 # Demo sizes, chosen so the whole demo fits in 30 minutes on 2 CPU cores (raise them on a GPU).
 DEMO_PRETRAIN_STEPS ?= 80
 DEMO_FINETUNE_STEPS ?= 60
-DEMO_EVAL_PAIRS     ?= 6
+DEMO_EVAL_PAIRS     ?= 12
 DEMO_SEG2D_STEPS    ?= 200
 DEMO_NOISE_LEVELS   ?= 0,2.5,5,7.5,10
 DEMO_VIDEO_FRAMES   ?= 10
-# every evaluation: the held-out room, its first DEMO_EVAL_PAIRS pairs, at 64x48 (full images are slow on a CPU)
+# every evaluation: the held-out room, its first DEMO_EVAL_PAIRS pairs, at 64x48 (fast inference, viewseg.model.inference,
+# made room for 12 pairs instead of 6 in the same time)
 HELDOUT  = --scenes synth_005 --max-pairs $(DEMO_EVAL_PAIRS) --width 64 --height 48
 BIN      := $(VENV)/bin
 STAMP    := $(VENV)/.viewseg-installed

@@ -33,7 +33,7 @@ def variants():
                                                                        termination=0.0),
         "both skips (fp32)": InferenceConfig(precision="fp32"),
         "default (both skips + bf16 where fast)": InferenceConfig(),
-        "default, thresholds 1e-2": InferenceConfig(termination=1e-2, fine_keep=1e-2),
+        "default, thresholds 1e-3": InferenceConfig(termination=1e-3, fine_keep=1e-3),
         "default + torch.compile": InferenceConfig(compile=True),
     }
 
@@ -60,6 +60,8 @@ def main() -> None:
     ap.add_argument("--pairs", type=int, default=6, help="first N pairs")
     ap.add_argument("--size", default="128x96", help="target size WxH")
     ap.add_argument("--rounds", type=int, default=2, help="interleaved timing rounds (fastest kept)")
+    ap.add_argument("--variants", nargs="+", type=int, default=None, metavar="I",
+                    help="only these rows (0-based indices of the variant list; 0, the exact path, always runs)")
     args = ap.parse_args()
     from viewseg.eval.evaluate import eval_dataset, evaluate, load_model
     from viewseg.model import prepare_device
@@ -72,6 +74,9 @@ def main() -> None:
           f"{torch.__version__}, {torch.get_num_threads()} threads, {device}; {args.checkpoint}, {len(ds)} pairs at "
           f"{w}x{h}, model {model.cfg.n_coarse}+{model.cfg.n_fine} samples\n")
     cfgs = variants()
+    if args.variants:
+        keep = {0, *args.variants}
+        cfgs = {name: cfg for i, (name, cfg) in enumerate(cfgs.items()) if i in keep}
     best: dict[str, float] = {}
     first: dict[str, float] = {}
     metrics = {}

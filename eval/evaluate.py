@@ -51,8 +51,8 @@ def load_model(checkpoint: str | Path, device: str | torch.device = "cpu", metho
     (:func:`viewseg.model.registry.load_method`: ``method`` evaluates shared weights as another method).
 
     ``inference`` (:data:`viewseg.eval.options.INFERENCE_MODES`): ``fast`` keeps the model's default
-    :class:`~viewseg.model.inference.InferenceConfig`, ``exact`` sets :data:`~viewseg.model.inference.EXACT`
-    (methods without whole-image rendering ignore it)."""
+    :class:`~viewseg.model.inference.InferenceConfig`, ``compiled`` adds ``compile=True``, ``exact`` sets
+    :data:`~viewseg.model.inference.EXACT` (methods without whole-image rendering ignore it)."""
     from viewseg.eval.options import INFERENCE_MODES
     from viewseg.model.inference import EXACT, InferenceConfig
     from viewseg.model.registry import load_method
@@ -61,7 +61,7 @@ def load_model(checkpoint: str | Path, device: str | torch.device = "cpu", metho
         raise ValueError(f"inference must be one of {INFERENCE_MODES}, got {inference!r}")
     model, cfg = load_method(checkpoint, method, overrides, device)
     if hasattr(model, "inference"):
-        model.inference = EXACT if inference == "exact" else InferenceConfig()
+        model.inference = {"fast": InferenceConfig(), "compiled": InferenceConfig(compile=True), "exact": EXACT}[inference]
     return model, cfg
 
 

@@ -16,7 +16,7 @@ from viewseg.core.config import add_config_arguments
 from viewseg.labelmaps import LABEL_SET_NAMES
 
 #: ``--inference`` modes of ViewSeg's whole-image rendering (mapped to configs by :func:`viewseg.eval.evaluate.load_model`).
-INFERENCE_MODES = ("fast", "exact")
+INFERENCE_MODES = ("fast", "compiled", "exact")
 
 
 @dataclass
@@ -45,8 +45,9 @@ class EvalOptions:
     """Seed of the camera noise (the same noise for every model)."""
     inference: str = field(default="fast", metadata={"choices": INFERENCE_MODES})
     """How ViewSeg renders whole targets: ``fast`` (early ray termination, fine samples only where the coarse pass
-    put weight, a bfloat16 point MLP where the hardware is fast at it; viewseg.model.inference) or ``exact`` (every
-    sample in float32, as in training)."""
+    put weight, a bfloat16 point MLP where the hardware is fast at it; viewseg.model.inference), ``compiled`` (the
+    same through torch.compile: faster per target after a one-time compilation of tens of seconds, for long
+    evaluations) or ``exact`` (every sample in float32, as in training)."""
     method: str | None = None
     """Evaluate the checkpoint's weights as this registered method (viewseg.model.registry, e.g. ``oracle`` for a
     seg2d checkpoint); None = the method it was trained as."""

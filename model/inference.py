@@ -44,13 +44,13 @@ class InferenceConfig:
     """Point MLP precision: ``fp32``, ``bf16``, or ``auto`` (bf16 on a CUDA device with bf16 support or a CPU with
     AVX-512-BF16/AMX, fp32 elsewhere)."""
 
-    coarse_stages: int = 4
+    coarse_stages: int = 8
     """Groups of coarse samples evaluated front to back, for early ray termination (1 = all at once)."""
 
-    termination: float = 1e-3
+    termination: float = 1e-2
     """A ray stops being evaluated once its transmittance is below this (0 = never)."""
 
-    fine_keep: float = 1e-3
+    fine_keep: float = 1e-2
     """Fine samples are evaluated where a neighbouring coarse weight is >= this fraction of the ray's largest coarse
     weight (0 = every fine sample)."""
 
