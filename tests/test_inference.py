@@ -27,6 +27,17 @@ def _chunk_inputs(model):
     return feats, K[None], c2w[None], rays
 
 
+def _fast_and_exact(model, cfg):
+    """One chunk of target rays through render_chunk (fp32 runners) and through the exact training-path render."""
+    with torch.no_grad():
+        feats, K, c2w, rays = _chunk_inputs(model)
+        latents = model._latent_maps(feats)
+        runners = {fine: PassRunner(model, fine, lat, torch.float32) for fine, lat in latents.items()}
+        fast = render_chunk(model, runners, cfg, feats, K, c2w, rays)
+        exact = model._render(feats, latents, K, c2w, rays, False)
+    return fast, exact, runners, rays
+
+
 @pytest.fixture(scope="module")
 def model():
     torch.manual_seed(1)
@@ -38,12 +49,7 @@ def model():
 def test_compacted_evaluation_of_every_sample_equals_the_exact_pass(model):
     """Gather / evaluate / scatter with nothing skipped is the training path's rendering (up to float order)."""
     cfg = InferenceConfig(precision="fp32", coarse_stages=3, termination=0.0, fine_keep=0.0)
-    with torch.no_grad():
-        feats, K, c2w, rays = _chunk_inputs(model)
-        latents = model._latent_maps(feats)
-        runners = {fine: PassRunner(model, fine, lat, torch.float32) for fine, lat in latents.items()}
-        fast = render_chunk(model, runners, cfg, feats, K, c2w, rays)
-        exact = model._render(feats, latents, K, c2w, rays, False)
+    fast, exact, runners, rays = _fast_and_exact(model, cfg)
     for a, b in ((fast.coarse, exact.coarse), (fast.fine, exact.fine)):
         for name in ("rgb", "semantic_logits", "depth", "weights", "acc"):
             torch.testing.assert_close(getattr(a, name), getattr(b, name), atol=1e-5, rtol=1e-4)
@@ -73,12 +79,7 @@ def test_rays_stop_after_an_opaque_stage_and_render_the_same(model):
             mlp.rgb_out.bias[3] = 1e4
     opaque.eval()
     cfg = InferenceConfig(precision="fp32", coarse_stages=4, termination=1e-3, fine_keep=1e-3)
-    with torch.no_grad():
-        feats, K, c2w, rays = _chunk_inputs(opaque)
-        latents = opaque._latent_maps(feats)
-        runners = {fine: PassRunner(opaque, fine, lat, torch.float32) for fine, lat in latents.items()}
-        fast = render_chunk(opaque, runners, cfg, feats, K, c2w, rays)
-        exact = opaque._render(feats, latents, K, c2w, rays, False)
+    fast, exact, runners, rays = _fast_and_exact(opaque, cfg)
     n_rays = rays.num_rays
     assert runners[False].points_evaluated == n_rays * 4  # the first stage of 16 / 4 samples only
     assert runners[True].points_evaluated < n_rays * 32 / 2
