@@ -107,7 +107,8 @@ def main() -> None:
             t0 = time.perf_counter()
             fn()
             best[key] = min(best[key], time.perf_counter() - t0)
-    print("\n| target | path | s/image | points evaluated | GFLOP/image | GFLOP/s | % of peak |\n|---|---|---|---|---|---|---|")
+    print("\n| target | path | s/image | points evaluated | GFLOP/image | GFLOP/s | % of peak |")
+    print("|---|---|---|---|---|---|---|")
     for (size, name), fn in fns.items():
         out = fn()
         flops = roofline.count_flops(fn)

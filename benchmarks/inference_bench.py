@@ -98,7 +98,8 @@ def main() -> None:
         res = metrics[name]
         pts = points_per_target(model, ds, cfg)
         print(f"| {name} | {best[name]:.2f} | {t_ref / best[name]:.1f}x | {pts / 1e6:.2f} M "
-              f"({100 * pts / exact_points:.0f}%) | {res.semantic.miou:.2f} | {res.semantic.miou - ref.semantic.miou:+.2f} "
+              f"({100 * pts / exact_points:.0f}%) | {res.semantic.miou:.2f} "
+              f"| {res.semantic.miou - ref.semantic.miou:+.2f} "
               f"| {res.depth.l1:.3f} | {100 * (res.depth.l1 - ref.depth.l1):+.1f} |")
     print(f"\nfirst round, all {len(ds)} targets (includes torch.compile's compilation): "
           + ", ".join(f"{n}: {t:.1f} s" for n, t in first.items() if cfgs[n].compile))

@@ -61,7 +61,8 @@ def load_model(checkpoint: str | Path, device: str | torch.device = "cpu", metho
         raise ValueError(f"inference must be one of {INFERENCE_MODES}, got {inference!r}")
     model, cfg = load_method(checkpoint, method, overrides, device)
     if hasattr(model, "inference"):
-        model.inference = {"fast": InferenceConfig(), "compiled": InferenceConfig(compile=True), "exact": EXACT}[inference]
+        modes = {"fast": InferenceConfig(), "compiled": InferenceConfig(compile=True), "exact": EXACT}
+        model.inference = modes[inference]
     return model, cfg
 
 

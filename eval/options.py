@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from viewseg.core.config import add_config_arguments
 from viewseg.labelmaps import LABEL_SET_NAMES
 
-#: ``--inference`` modes of ViewSeg's whole-image rendering (mapped to configs by :func:`viewseg.eval.evaluate.load_model`).
+#: ``--inference`` modes of ViewSeg's whole-image rendering (configs: :func:`viewseg.eval.evaluate.load_model`).
 INFERENCE_MODES = ("fast", "compiled", "exact")
 
 

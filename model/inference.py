@@ -113,8 +113,8 @@ def inference_mlp(model, fine: bool, dtype: torch.dtype):
 
 def _field(model, mlp, fine: bool, maps: torch.Tensor, bias: torch.Tensor, image_size: tuple[int, int],
            src_K: torch.Tensor, src_c2w: torch.Tensor, points: torch.Tensor, viewdirs: torch.Tensor):
-    """(P, 3) world points, (P, 3) unit view dirs -> float32 sigma (P,), rgb (P, 3), logits (P, K) (the function
-    that ``compile`` compiles: projection, feature sampling, encoding and MLP fused in one graph)."""
+    """(P, 3) world points, (P, 3) unit view dirs -> sigma (P,), rgb (P, 3), logits (P, K) in the points' dtype
+    (the function that ``compile`` compiles: projection, feature sampling, encoding and MLP fused in one graph)."""
     feats = SourceFeatures(features=maps, image_size=image_size)  # only image_size is read
     out = model._query(fine, (maps, bias), feats, src_K, src_c2w, points[None, :, None], viewdirs[None], mlp=mlp)
     return out.sigma[0, :, 0], out.rgb[0, :, 0], out.semantic_logits[0, :, 0]
