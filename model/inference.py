@@ -22,12 +22,12 @@ is measured by ``benchmarks/inference_bench.py``.
 from __future__ import annotations
 
 import copy
-import warnings
 from dataclasses import dataclass
 
 import torch
 from torch.profiler import record_function
 
+from viewseg.model.runtime import CompiledOrEager
 from viewseg.model.rendering import MAX_OPTICAL_DEPTH, volume_render
 from viewseg.model.sampling import importance_samples, stratified_samples
 from viewseg.model.types import RayOutputs, Rays, RenderResult, SourceFeatures
@@ -123,10 +123,10 @@ def _field(model, mlp, fine: bool, maps: torch.Tensor, bias: torch.Tensor, image
 _COMPILED: dict[str, object] = {}
 
 
-def _compiled_field():
-    """``torch.compile(_field)`` with static shapes, made on first use (one per process)."""
+def _compiled_field() -> CompiledOrEager:
+    """``torch.compile(_field)`` with static shapes (eager on failure), made on first use (one per process)."""
     if "field" not in _COMPILED:
-        _COMPILED["field"] = torch.compile(_field, dynamic=False)
+        _COMPILED["field"] = CompiledOrEager(_field, "point field", dynamic=False)
     return _COMPILED["field"]
 
 
@@ -162,12 +162,7 @@ class PassRunner:
             if n < self.block:  # pad with copies of the first point
                 p = torch.cat([p, p[:1].expand(self.block - n, 3)])
                 d = torch.cat([d, d[:1].expand(self.block - n, 3)])
-            try:
-                res = _compiled_field()(*args, p, d)
-            except Exception as e:  # noqa: BLE001 - any compiler failure: run eagerly from now on
-                warnings.warn(f"torch.compile of the point field failed, running it eagerly: {type(e).__name__}: {e}")
-                self.compile = False
-                return _field(*args, points, viewdirs)
+            res = _compiled_field()(*args, p, d)
             parts.append([t[:n] for t in res])
         return [torch.cat(ts) for ts in zip(*parts)]
 

@@ -24,8 +24,6 @@ out-of-view point has phi = 0 so its term is the bias alone). :meth:`ResnetFC.la
 
 from __future__ import annotations
 
-import warnings
-
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -141,24 +139,3 @@ class ResnetFC(nn.Module):
         logits = self.sem_out(F.relu(sem_h))  # (B, N, K)
         return torch.sigmoid(out[..., :3]), F.relu(out[..., 3]), logits
 
-
-class CompiledMLP:
-    """``torch.compile`` of a :class:`ResnetFC` (dynamic point count; parameters shared with it), falling back to
-    the eager module, with one warning, when compilation fails (no C++ compiler, an unsupported platform).
-
-    Not an ``nn.Module``: it is kept beside the model, so state dicts and checkpoints never see it.
-    """
-
-    def __init__(self, mlp: nn.Module):
-        self.eager = mlp
-        self.compiled = torch.compile(mlp, dynamic=True)
-        self.failed = False
-
-    def __call__(self, x: torch.Tensor, z_terms: torch.Tensor):
-        if not self.failed:
-            try:
-                return self.compiled(x, z_terms)
-            except Exception as e:  # noqa: BLE001 - any compiler failure: run eagerly
-                warnings.warn(f"torch.compile of the point MLP failed, running it eagerly: {type(e).__name__}: {e}")
-                self.failed = True
-        return self.eager(x, z_terms)

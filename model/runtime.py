@@ -1,5 +1,5 @@
-"""Process-level set-up of the commands that run a model: the device, and tuning for a CPU (call these from an
-entry point, never at import).
+"""Process-level set-up of the commands that run a model: the device, tuning for a CPU (call these from an
+entry point, never at import), and :class:`CompiledOrEager`, the one torch.compile wrapper with an eager fallback.
 
 The implicit function allocates many (points x 128) float tensors per step (about 130 MB each at the paper's
 sizes). glibc serves every block above its mmap threshold with a fresh ``mmap`` and unmaps it on free, so each
@@ -13,6 +13,7 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import sys
+import warnings
 
 #: glibc ``mallopt`` parameter numbers (malloc.h).
 _M_TRIM_THRESHOLD = -1
@@ -51,3 +52,29 @@ def prepare_device(name: str):
     if device.type == "cpu":
         tune_cpu_allocator()
     return device
+
+
+class CompiledOrEager:
+    """``torch.compile(fn)`` made on first call, falling back to ``fn`` itself, with one warning, when compilation
+    or the compiled call fails (no C++ compiler, an unsupported platform). ``fn`` may be a module (parameters
+    shared). Not an ``nn.Module``: kept beside a model, state dicts and checkpoints never see it."""
+
+    def __init__(self, fn, name: str, dynamic: bool | None):
+        self.eager = fn
+        self.name = name
+        self.dynamic = dynamic
+        self.compiled = None
+        self.failed = False
+
+    def __call__(self, *args):
+        if not self.failed:
+            try:
+                if self.compiled is None:
+                    import torch
+
+                    self.compiled = torch.compile(self.eager, dynamic=self.dynamic)
+                return self.compiled(*args)
+            except Exception as e:  # noqa: BLE001 - any compiler failure: run eagerly
+                warnings.warn(f"torch.compile of the {self.name} failed, running it eagerly: {type(e).__name__}: {e}")
+                self.failed = True
+        return self.eager(*args)

@@ -18,7 +18,8 @@ from viewseg.model.encoder import FEATURE_STRIDE, SegmentationEncoder
 from viewseg.model.encoding import encoding_dim, point_encoding
 from viewseg.model.inference import InferenceConfig, PassRunner, render_chunk
 from viewseg.model.method import Method, TargetPrediction
-from viewseg.model.mlp import CompiledMLP, ResnetFC
+from viewseg.model.mlp import ResnetFC
+from viewseg.model.runtime import CompiledOrEager
 from viewseg.model.projection import project_to_grid, sample_features
 from viewseg.model.rendering import volume_render
 from viewseg.model.sampling import importance_samples, stratified_samples
@@ -62,8 +63,9 @@ class ViewSeg(nn.Module, Method):
 
     def compile_point_mlps(self) -> None:
         """Evaluate the implicit functions through ``torch.compile`` from now on (training and :meth:`query_points`;
-        parameters shared, nothing in the state dict changes). See :class:`viewseg.model.mlp.CompiledMLP`."""
-        self.__dict__["_compiled_mlps"] = {fine: CompiledMLP(self.mlp(fine)) for fine in (False, True)}
+        parameters shared, nothing in the state dict changes). See :class:`viewseg.model.runtime.CompiledOrEager`."""
+        self.__dict__["_compiled_mlps"] = {fine: CompiledOrEager(self.mlp(fine), "point MLP", dynamic=True)
+                                           for fine in (False, True)}
 
     def _point_mlp(self, fine: bool):
         compiled = self.__dict__.get("_compiled_mlps")

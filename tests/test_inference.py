@@ -131,7 +131,8 @@ def test_a_failing_compiler_falls_back_to_eager_with_a_warning(model, monkeypatc
     def broken(*args, **kwargs):
         raise RuntimeError("no C++ compiler")
 
-    monkeypatch.setattr(inference, "_compiled_field", lambda: broken)
+    monkeypatch.setattr(inference, "_COMPILED", {})  # a fresh wrapper, whose compilation then fails
+    monkeypatch.setattr(torch, "compile", lambda fn, **kwargs: broken)
     src, K, c2w, K_t, c2w_t = _scene(model)
     cfg = InferenceConfig(precision="fp32", termination=1e-3, fine_keep=1e-3)
     eager = render_image(model, src, K, c2w, K_t, c2w_t, 24, 32, inference=cfg)
