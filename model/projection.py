@@ -65,7 +65,7 @@ def sample_features(
         offset: optional (C,) added to every output, e.g. the bias of a linear layer already applied to the maps
             (so an invalid point gets ``layer(0) = bias``); folded into the gather at no extra cost.
     Returns:
-        (B, V, N, C) contiguous.
+        (B, V, N, C) contiguous, in the dtype of ``feature_maps``.
     """
     b, v, c, h, w = feature_maps.shape
     n = grid.shape[2]
@@ -82,14 +82,54 @@ def sample_features(
     wts = torch.stack([(1 - ax) * (1 - ay), ax * (1 - ay), (1 - ax) * ay, ax * ay], dim=-1)  # (B, V, N, 4)
     table = feature_maps.permute(0, 1, 3, 4, 2).reshape(b * v * h * w, c)  # (B*V*h*w, C) texel rows
     if offset is not None:
-        # inside: convex weights, so adding offset to every texel adds it once; outside: one extra row = offset
+        # inside: convex weights, so adding offset to every texel adds it once; outside: one extra row = offset.
+        # In the maps' dtype: a float32 bias must not promote bfloat16 maps (autocast) to a float32 gather.
+        offset = offset.to(table.dtype)
         table = torch.cat([table + offset, offset[None]], dim=0)
         outside = torch.tensor([b * v * h * w, 0, 0, 0], device=grid.device)
         idx = torch.where(valid[..., None], idx, outside)
         wts = torch.where(valid[..., None], wts, torch.tensor([1.0, 0.0, 0.0, 0.0], dtype=wts.dtype, device=wts.device))
     else:
         wts = wts * valid[..., None].to(wts.dtype)
-    out = F.embedding_bag(
-        idx.reshape(-1, 4), table, per_sample_weights=wts.reshape(-1, 4).to(table.dtype), mode="sum"
-    )  # (B*V*N, C)
+    out = gather_bags(table, idx.reshape(-1, 4), wts.reshape(-1, 4).to(table.dtype))  # (B*V*N, C)
     return out.reshape(b, v, n, c)
+
+
+class _GatherBags(torch.autograd.Function):
+    """``out[m] = sum_k weights[m, k] * table[index[m, k]]`` with a faster, more accurate backward for small tables.
+
+    The gradient of the table is the transposed gather: each texel row sums the output gradients of the (point,
+    corner) pairs that read it. Sorting the pairs by texel turns that into one forward ``embedding_bag`` over the
+    output gradient (one bag per texel, accumulated in float32 inside the kernel). PyTorch's own embedding_bag
+    backward scatters instead: on 2 CPU cores 3-4x slower in bfloat16 at (262144 x 4) -> 3073 rows of 384, and it
+    accumulates in bfloat16 (max error 2.4 against float64 where this one's is 0.15, the final rounding).
+    """
+
+    @staticmethod
+    def forward(ctx, table: torch.Tensor, index: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+        ctx.save_for_backward(table, index, weights)
+        return F.embedding_bag(index, table, per_sample_weights=weights, mode="sum")  # (M, C)
+
+    @staticmethod
+    def backward(ctx, grad_out: torch.Tensor):
+        table, index, weights = ctx.saved_tensors
+        grad_table = grad_weights = None
+        if ctx.needs_input_grad[0]:
+            flat = index.reshape(-1)  # (M*4,) texel of each (point, corner) pair
+            order = torch.argsort(flat)
+            counts = torch.bincount(flat, minlength=table.shape[0])  # (T,) pairs per texel
+            offsets = counts.cumsum(0) - counts  # (T,) start of each texel's bag; empty bags sum to 0
+            grad_table = F.embedding_bag(
+                torch.div(order, index.shape[1], rounding_mode="floor"), grad_out.contiguous(), offsets,
+                per_sample_weights=weights.reshape(-1)[order].to(grad_out.dtype), mode="sum",
+            )  # (T, C)
+        if ctx.needs_input_grad[2]:
+            grad_weights = (table[index] * grad_out[:, None, :]).sum(-1)  # (M, 4)
+        return grad_table, None, grad_weights
+
+
+def gather_bags(table: torch.Tensor, index: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+    """(T, C) table, (M, K) int64 rows, (M, K) weights in the table's dtype -> (M, C) weighted sums of rows:
+    ``embedding_bag(index, table, per_sample_weights=weights, mode="sum")`` (:class:`_GatherBags` for the
+    backward)."""
+    return _GatherBags.apply(table, index, weights)

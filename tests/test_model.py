@@ -28,6 +28,7 @@ from viewseg.model import (
 )
 from viewseg.core.camera import Intrinsics, look_at_opencv, project_points
 from viewseg.model.inference import EXACT
+from viewseg.model.projection import gather_bags
 from viewseg.core.camera_torch import rays_for_pixels, world_to_camera
 
 from tests.reference.projection import sample_features_reference
@@ -192,6 +193,48 @@ def test_fast_feature_sampling_equals_grid_sample_and_the_loop_reference():
     torch.testing.assert_close(fast, gs, atol=1e-5, rtol=1e-5)
     ref = sample_features_reference(fmap, pts, K, c2w, (48, 64))
     torch.testing.assert_close(fast, ref, atol=1e-4, rtol=1e-4)
+
+
+def test_feature_sampling_gradient_equals_grid_samples_and_gradcheck():
+    """The transposed-gather backward of gather_bags: same map gradient as grid_sample's (with the offset too),
+    and torch.autograd.gradcheck in float64 for the table and the weights."""
+    torch.manual_seed(0)
+    K, c2w = source_rig(3)
+    K, c2w = K[None].repeat(2, 1, 1, 1), c2w[None].repeat(2, 1, 1, 1)  # (B=2, V=3)
+    pts = torch.rand(2, 300, 3) * torch.tensor([6.0, 8.0, 3.0]) - torch.tensor([3.0, 1.0, 0.0])
+    _, grid, valid = project_to_grid(world_to_camera(pts[:, None], c2w), K, (48, 64))
+    upstream = torch.randn(2, 3, 300, 7)
+    fmap = torch.randn(2, 3, 7, 12, 16, requires_grad=True)
+    offset = torch.randn(7, requires_grad=True)
+    (sample_features(fmap, grid, valid, offset=offset) * upstream).sum().backward()
+    fmap_ref = fmap.detach().clone().requires_grad_()
+    offset_ref = offset.detach().clone().requires_grad_()
+    gs = F.grid_sample(fmap_ref.flatten(0, 1), grid.flatten(0, 1)[:, :, None], padding_mode="border",
+                       align_corners=False)
+    gs = gs[..., 0].transpose(1, 2).reshape(2, 3, 300, 7) * valid[..., None] + offset_ref  # (2, 3, 300, 7)
+    (gs * upstream).sum().backward()
+    torch.testing.assert_close(fmap.grad, fmap_ref.grad, atol=1e-4, rtol=1e-4)
+    torch.testing.assert_close(offset.grad, offset_ref.grad, atol=1e-4, rtol=1e-4)
+
+    table = torch.randn(6, 3, dtype=torch.float64, requires_grad=True)
+    index = torch.tensor([[0, 1, 1, 5], [2, 2, 2, 2], [5, 4, 0, 0]])  # repeats, a texel (3) read by nobody
+    weights = torch.rand(3, 4, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(gather_bags, (table, index, weights))
+
+
+def test_feature_sampling_gradient_in_bfloat16_is_accumulated_accurately():
+    """Many points reading few texels: the bf16 table gradient is within a few bf16 roundings of float64."""
+    torch.manual_seed(0)
+    index = torch.randint(0, 20, (20000, 4))
+    weights = torch.rand(20000, 4)
+    upstream = torch.randn(20000, 16)
+    table = torch.randn(20, 16, dtype=torch.bfloat16, requires_grad=True)
+    gather_bags(table, index, weights.bfloat16()).backward(upstream.bfloat16())
+    exact = torch.zeros(20, 16, dtype=torch.float64)
+    terms = upstream.bfloat16().double()[:, None] * weights.bfloat16().double()[..., None]  # (20000, 4, 16)
+    exact.index_add_(0, index.reshape(-1), terms.reshape(-1, 16))
+    err = (table.grad.double() - exact).abs().max() / exact.abs().max()
+    assert err < 2 ** -7  # one bf16 rounding; embedding_bag's own backward (a bf16 running sum): 0.10 here
 
 
 # ------------------------------------------------------------------------------------------ sampling
