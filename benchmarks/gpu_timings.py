@@ -39,6 +39,7 @@ def main() -> None:
     from viewseg.model import Rays, ViewSeg, render_image
     from viewseg.model.inference import EXACT, InferenceConfig
     from viewseg.model.losses import viewseg_loss
+    from viewseg.train.trainer import make_optimizer
 
     dev = torch.device("cuda")
     dtype = torch.bfloat16 if torch.cuda.is_bf16_supported() else torch.float16
@@ -48,7 +49,7 @@ def main() -> None:
         cfg = train_bench.setting(name, 0)
         torch.manual_seed(0)
         model = ViewSeg(cfg.model).to(dev)
-        opt = torch.optim.Adam(model.parameters(), lr=cfg.optim.lr)
+        opt = make_optimizer(model, cfg.optim.lr, dev)
         src, K, c2w, rays, R = train_bench.make_inputs(cfg)
         src, K, c2w, rays = src.to(dev), K.to(dev), c2w.to(dev), Rays(rays.origins.to(dev), rays.dirs.to(dev))
         Rt = cfg.data.rays_per_image

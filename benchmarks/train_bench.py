@@ -79,12 +79,13 @@ def make_step(cfg, variant: Variant):
     """(step function, rays per step); the model and Adam are built with seed 0."""
     from viewseg.model import ViewSeg
     from viewseg.model.losses import viewseg_loss
+    from viewseg.train.trainer import make_optimizer
 
     torch.manual_seed(0)
     model = ViewSeg(cfg.model)
     if variant.compile:
         model.compile_point_mlps()
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.optim.lr)
+    opt = make_optimizer(model, cfg.optim.lr, torch.device("cpu"))  # viewseg-train's optimizer
     src_rgb, K, c2w, rays, R = make_inputs(cfg)
     Rt = cfg.data.rays_per_image
     tgt_rgb, tgt_sem = torch.rand(1, R, 3), torch.randint(0, cfg.model.num_classes, (1, R))

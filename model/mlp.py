@@ -53,7 +53,8 @@ class ResidualBlock(nn.Module):
         """(..., hidden) -> (..., hidden)."""
         x2 = x.reshape(-1, x.shape[-1])  # (M, hidden)
         a = F.relu(self.fc_0(F.relu(x2)), inplace=True)  # fc_0's output is not saved for backward
-        out = torch.addmm(x2, a, self.fc_1.weight.t()).add_(self.fc_1.bias)  # x + fc_1(a), one GEMM pass
+        out = torch.addmm(x2, a, self.fc_1.weight.t())  # x + fc_1(a) - bias, one GEMM pass
+        out.add_(self.fc_1.bias.to(out.dtype))  # in out's dtype: a float32 bias would round-trip bf16 out (autocast)
         return out.view(x.shape)
 
 

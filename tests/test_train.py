@@ -36,7 +36,7 @@ from viewseg.core.config import (ConfigError, apply_overrides, config_from_yaml,
                                  field_docs)
 from viewseg.train.config import TrainConfig, run_config_from_yaml, validate
 from viewseg.train.batches import ResumableSampler
-from viewseg.train.trainer import camera_noise, noisy_sources
+from viewseg.train.trainer import camera_noise, make_optimizer, noisy_sources
 from viewseg.trajectories.noise import CameraNoise, max_rotation_deg, perturb_sources
 from viewseg.core.camera import Intrinsics, project_points
 from viewseg.core.rotations import rotation_angle_deg
@@ -491,3 +491,22 @@ def test_speed_options_train_and_report_themselves(option, tiny_dataset_dir, tmp
         assert "bfloat16 autocast" in log
     else:
         assert "_compiled_mlps" in result.model.__dict__
+
+
+def test_training_optimizer_is_fused_adam_with_plain_adams_updates():
+    torch.manual_seed(0)
+    fused_model = torch.nn.Sequential(torch.nn.Linear(5, 7), torch.nn.ReLU(), torch.nn.Linear(7, 3))
+    plain_model = torch.nn.Sequential(torch.nn.Linear(5, 7), torch.nn.ReLU(), torch.nn.Linear(7, 3))
+    plain_model.load_state_dict(fused_model.state_dict())
+    fused = make_optimizer(fused_model, 1e-2, torch.device("cpu"))
+    assert fused.defaults["fused"]
+    plain = torch.optim.Adam(plain_model.parameters(), lr=1e-2)
+    x = torch.randn(16, 5)
+    for _ in range(5):
+        for model, opt in ((fused_model, fused), (plain_model, plain)):
+            opt.zero_grad()
+            model(x).square().mean().backward()
+            opt.step()
+    for a, b in zip(fused_model.parameters(), plain_model.parameters()):
+        torch.testing.assert_close(a, b, atol=1e-6, rtol=1e-5)
+    assert fused.state_dict()["state"].keys() == plain.state_dict()["state"].keys()
