@@ -487,8 +487,11 @@ def test_speed_options_train_and_report_themselves(option, tiny_dataset_dir, tmp
     result = train(cfg, progress=False)
     assert result.step == 2 and all(np.isfinite(r["loss"]) for r in result.history)
     log = capsys.readouterr().out + capsys.readouterr().err
-    if option == "cpu_amp":
-        assert "bfloat16 autocast" in log
+    if option == "cpu_amp":  # on by default where bf16 is fast; float32 elsewhere
+        from viewseg.model.inference import fast_bf16
+
+        assert TrainConfig().cpu_amp
+        assert ("bfloat16 autocast" in log) == fast_bf16(torch.device("cpu"))
     else:
         assert "_compiled_mlps" in result.model.__dict__
 
@@ -510,3 +513,14 @@ def test_training_optimizer_is_fused_adam_with_plain_adams_updates():
     for a, b in zip(fused_model.parameters(), plain_model.parameters()):
         torch.testing.assert_close(a, b, atol=1e-6, rtol=1e-5)
     assert fused.state_dict()["state"].keys() == plain.state_dict()["state"].keys()
+
+
+def test_cpu_bf16_autocast_only_where_the_cpu_runs_bf16_fast(monkeypatch):
+    from viewseg.train import trainer
+
+    cpu = torch.device("cpu")
+    monkeypatch.setattr(trainer, "fast_bf16", lambda device: True)
+    assert trainer.amp_dtype(TrainConfig(), cpu) == torch.bfloat16
+    assert trainer.amp_dtype(TrainConfig(cpu_amp=False), cpu) is None
+    monkeypatch.setattr(trainer, "fast_bf16", lambda device: False)
+    assert trainer.amp_dtype(TrainConfig(), cpu) is None

@@ -104,9 +104,10 @@ class TrainConfig:
     process takes the GPU of its LOCAL_RANK)."""
     amp: bool = True
     """Mixed precision on CUDA (torch.autocast; GradScaler with fp16); on a CPU see ``cpu_amp``."""
-    cpu_amp: bool = False
-    """bfloat16 autocast on a CPU (oneDNN runs the matrix products on AMX where the CPU has it); losses stay
-    float32. Off by default: see the README's benchmark for its speed and loss curve against float32."""
+    cpu_amp: bool = True
+    """bfloat16 autocast on a CPU whose matrix units run bfloat16 fast (AMX or AVX-512-BF16,
+    :func:`viewseg.model.inference.fast_bf16`; elsewhere float32, where bf16 would be slower); losses stay float32.
+    On by default: a fixed-seed 300-step run matched float32 within the run-to-run spread (README, "Training")."""
     compile: bool = False
     """``torch.compile`` the implicit function (forward and backward; inductor needs a C++ compiler on a CPU and
     falls back to eager with a warning). The first steps pay the compilation."""

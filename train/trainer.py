@@ -48,6 +48,7 @@ from viewseg.data import images
 from viewseg.data.pairs import PairSample
 from viewseg.labelmaps import colorize
 from viewseg.model import checkpoint as ckpt_io
+from viewseg.model.inference import fast_bf16
 from viewseg.model.registry import build_method, method_class
 from viewseg.trajectories.noise import CameraNoise, perturb_batch
 
@@ -121,9 +122,9 @@ def resolve_device(name: str, info: DistInfo) -> torch.device:
 
 
 def amp_dtype(cfg: TrainConfig, device: torch.device) -> torch.dtype | None:
-    """Autocast dtype, or None for full precision (``amp`` off on CUDA, ``cpu_amp`` off on a CPU)."""
+    """Autocast dtype, or None for full precision (``amp`` off on CUDA; on a CPU ``cpu_amp`` off or no fast bf16)."""
     if device.type == "cpu":
-        return torch.bfloat16 if cfg.cpu_amp else None
+        return torch.bfloat16 if cfg.cpu_amp and fast_bf16(device) else None
     if device.type != "cuda" or not cfg.amp:
         return None
     if cfg.amp_dtype == "bf16" or (cfg.amp_dtype == "auto" and torch.cuda.is_bf16_supported()):
