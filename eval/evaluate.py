@@ -17,6 +17,7 @@ import torch
 
 from viewseg.core.io import atomic_write
 from viewseg.data import images, layout
+from viewseg.eval.bootstrap import PairAccumulators
 from viewseg.eval.metrics import DepthAccumulator, DepthMetrics, SemanticConfusion, SemanticMetrics
 from viewseg.labelmaps import IGNORE_INDEX, NO_PREDICTION, get_label_set
 from viewseg.trajectories.noise import CameraNoise, perturb_sources
@@ -33,6 +34,9 @@ class EvalResult:
     camera_noise_deg: float
     predictions: list[dict] = field(default_factory=list)
     """Per saved prediction: scene, target, sources and file paths (with ``save_dir``)."""
+    per_pair: list[PairAccumulators] = field(default_factory=list)
+    """Each pair's own counts, in dataset order (for :func:`viewseg.eval.bootstrap.paired_bootstrap`); not part of
+    :meth:`to_dict` (empty after :meth:`from_dict`)."""
 
     def to_dict(self) -> dict:
         return {"num_pairs": self.num_pairs, "label_set": self.label_set, "camera_noise_deg": self.camera_noise_deg,
@@ -95,14 +99,19 @@ def evaluate(model, dataset, noise: CameraNoise | None = None, save_dir: str | P
     ls = dataset.label_set
     sem_acc = SemanticConfusion(ls.num_classes)
     depth_acc = DepthAccumulator()
+    per_pair: list[PairAccumulators] = []
     preds: list[dict] = []
     save = Path(save_dir) if save_dir is not None else None
     for i in tqdm(range(len(dataset)), desc=desc, unit="pair", disable=not progress, leave=False):
         s, out = predict_pair(model, dataset, i, noise)
         pred_sem, pred_depth = out.semantic, out.depth  # (H, W) class ids, (H, W) metres
         gt_sem = s.tgt_sem_full.numpy()
-        sem_acc.update(pred_sem, gt_sem)
-        depth_acc.update(pred_depth, s.tgt_depth_full.numpy(), gt_sem, stuff_ids=ls.stuff_ids)
+        pair = PairAccumulators(SemanticConfusion(ls.num_classes), DepthAccumulator())
+        pair.semantic.update(pred_sem, gt_sem)
+        pair.depth.update(pred_depth, s.tgt_depth_full.numpy(), gt_sem, stuff_ids=ls.stuff_ids)
+        sem_acc.merge(pair.semantic)
+        depth_acc.merge(pair.depth)
+        per_pair.append(pair)
         if save is not None:
             kinds = ("semantic", "depth") + (("rgb",) if out.rgb is not None else ())
             paths = {kind: layout.view_file(save / s.scene, kind, s.target) for kind in kinds}
@@ -121,7 +130,7 @@ def evaluate(model, dataset, noise: CameraNoise | None = None, save_dir: str | P
         with atomic_write(save / "predictions.json") as f:
             f.write((json.dumps(doc, indent=1) + "\n").encode())
     return EvalResult(sem_acc.compute(ls.stuff_ids, ls.class_names), depth_acc.compute(), len(dataset), ls.name,
-                      0.0 if noise is None else float(noise.rotation_deg), preds)
+                      0.0 if noise is None else float(noise.rotation_deg), preds, per_pair)
 
 
 def eval_dataset(data: str | Path, run_config: dict, scenes=None, label_set: str | None = None,

@@ -47,5 +47,11 @@ def test_toy_method_trains_and_evaluates(tiny_dataset_dir, tmp_path):
         ds = eval_dataset(tiny_dataset_dir, run_cfg, max_pairs=2)
         res = evaluate(model, ds, progress=False)
         assert res.num_pairs == 2 and np.isfinite(res.depth.l1)
+        # the per-pair counts (for the bootstrap) add up to the pooled metrics
+        assert len(res.per_pair) == 2
+        pooled = res.per_pair[0].semantic + res.per_pair[1].semantic
+        depth = res.per_pair[0].depth + res.per_pair[1].depth
+        assert pooled.num_pixels == res.semantic.num_pixels > 0
+        assert depth.compute().l1 == res.depth.l1
     finally:
         METHODS.pop("constant")

@@ -1,0 +1,152 @@
+"""Paired bootstrap confidence intervals for differences of dataset-level metrics between two methods.
+
+The metrics of :mod:`viewseg.eval.metrics` are pooled over a whole evaluation set (mIoU from the summed confusion
+matrix, depth L1 from summed errors), so an interval cannot come from a standard deviation of per-pair numbers.
+Instead (Efron's percentile bootstrap, paired): draw ``n_resamples`` resamples of the test pairs with replacement;
+in each, sum the per-pair accumulators of BOTH methods over the same drawn pairs, compute the metric of each and
+their difference ``a - b``. The interval is the ``(1 - level) / 2`` and ``(1 + level) / 2`` quantiles of those
+differences; the estimate is the difference on the full set. Pairing (the same resample for both methods) removes
+the variation that both methods share (hard and easy pairs).
+
+Per-pair accumulators come from :func:`viewseg.eval.evaluate.evaluate` (``EvalResult.per_pair``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from viewseg.eval.metrics import DepthAccumulator, SemanticConfusion
+
+
+@dataclass(frozen=True)
+class PairAccumulators:
+    """The evaluation counts of one test pair (a target view): its confusion matrix and its depth sums."""
+
+    semantic: SemanticConfusion
+    depth: DepthAccumulator
+
+
+#: A dataset-level metric of summed accumulators, e.g. ``lambda s, d: s.compute(stuff_ids).miou``.
+Metric = Callable[[SemanticConfusion, DepthAccumulator], float]
+
+
+@dataclass(frozen=True)
+class Difference:
+    """``metric(a) - metric(b)`` on the test pairs with its paired-bootstrap interval."""
+
+    metric: str
+    a: float
+    """The metric of method a on all pairs."""
+    b: float
+    estimate: float
+    """``a - b`` on all pairs."""
+    low: float
+    high: float
+    level: float
+    """Coverage of [low, high], e.g. 0.95."""
+    num_pairs: int
+    num_resamples: int
+
+    @property
+    def excludes_zero(self) -> bool:
+        """The interval lies entirely above or entirely below 0."""
+        return self.low > 0 or self.high < 0
+
+    @property
+    def sign(self) -> int:
+        """+1 when a is larger, -1 when b is larger, 0 for a tie or an undefined metric."""
+        if not math.isfinite(self.estimate) or self.estimate == 0:
+            return 0
+        return 1 if self.estimate > 0 else -1
+
+    def to_dict(self) -> dict:
+        return {"metric": self.metric, "a": self.a, "b": self.b, "difference": self.estimate, "low": self.low,
+                "high": self.high, "level": self.level, "excludes_zero": self.excludes_zero,
+                "num_pairs": self.num_pairs, "num_resamples": self.num_resamples}
+
+
+def _stack(pairs: Sequence[PairAccumulators]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    conf = np.stack([p.semantic.conf for p in pairs]).astype(np.int64)  # (P, K, K)
+    missed = np.stack([p.semantic.missed for p in pairs]).astype(np.int64)  # (P, K)
+    counts = np.stack([p.depth.counts for p in pairs]).astype(np.int64)  # (P, 3, 4)
+    sums = np.stack([p.depth.sums for p in pairs]).astype(np.float64)  # (P, 3, 2)
+    return conf, missed, counts, sums
+
+
+def _pooled(template: PairAccumulators, conf, missed, counts, sums) -> tuple[SemanticConfusion, DepthAccumulator]:
+    sem = SemanticConfusion.from_conf(conf, template.semantic.ignore_index, missed)
+    depth = DepthAccumulator(template.depth.min_depth)
+    depth.counts[:] = counts
+    depth.sums[:] = sums
+    depth._sem_key = template.depth._sem_key
+    return sem, depth
+
+
+def metric_values(pairs: Sequence[PairAccumulators], metric: Metric, weights: np.ndarray) -> np.ndarray:
+    """``metric`` of the pooled accumulators for each row of ``weights`` ((R, P) multiplicities of the pairs)."""
+    conf, missed, counts, sums = _stack(pairs)
+    P = len(pairs)
+    w = np.asarray(weights)
+    if w.ndim != 2 or w.shape[1] != P:
+        raise ValueError(f"weights must be (R, {P}), got {w.shape}")
+    pooled_conf = (w @ conf.reshape(P, -1)).reshape(len(w), *conf.shape[1:])  # (R, K, K)
+    pooled_missed = w @ missed  # (R, K)
+    pooled_counts = (w @ counts.reshape(P, -1)).reshape(len(w), *counts.shape[1:])  # (R, 3, 4)
+    pooled_sums = (w.astype(np.float64) @ sums.reshape(P, -1)).reshape(len(w), *sums.shape[1:])  # (R, 3, 2)
+    return np.array([metric(*_pooled(pairs[0], pooled_conf[r], pooled_missed[r], pooled_counts[r],
+                                     pooled_sums[r])) for r in range(len(w))])
+
+
+def resample_weights(num_pairs: int, num_resamples: int, seed: int) -> np.ndarray:
+    """(R, P) int64 multiplicities: row r counts how often each pair was drawn in resample r (P draws)."""
+    rng = np.random.default_rng(seed)
+    draws = rng.integers(0, num_pairs, size=(num_resamples, num_pairs))  # (R, P) drawn pair indices
+    rows = np.repeat(np.arange(num_resamples), num_pairs)
+    w = np.zeros((num_resamples, num_pairs), dtype=np.int64)
+    np.add.at(w, (rows, draws.reshape(-1)), 1)
+    return w
+
+
+def paired_bootstrap(
+    a: Sequence[PairAccumulators],
+    b: Sequence[PairAccumulators],
+    metric: Metric,
+    name: str = "metric",
+    num_resamples: int = 2000,
+    level: float = 0.95,
+    seed: int = 0,
+) -> Difference:
+    """The difference ``metric(a) - metric(b)`` over the same test pairs, with a paired percentile interval.
+
+    Args:
+        a, b: per-pair accumulators of the two methods, the same pairs in the same order.
+        metric: dataset-level metric of pooled accumulators (see :data:`Metric`); NaN resamples (e.g. a class-free
+            resample) are dropped from the quantiles.
+        name: recorded in the result.
+        num_resamples: bootstrap resamples (2000 gives quantiles to about +-0.01 of the interval's width).
+        level: coverage of the interval.
+        seed: of the resampling (results are reproducible).
+    Raises:
+        ValueError: different pair counts, no pairs, or a level outside (0, 1).
+    """
+    if len(a) != len(b):
+        raise ValueError(f"paired bootstrap needs the same pairs for both methods, got {len(a)} and {len(b)}")
+    if not a:
+        raise ValueError("no test pairs")
+    if not 0 < level < 1:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    P = len(a)
+    full = np.ones((1, P), dtype=np.int64)
+    va, vb = float(metric_values(a, metric, full)[0]), float(metric_values(b, metric, full)[0])
+    w = resample_weights(P, num_resamples, seed)
+    diffs = metric_values(a, metric, w) - metric_values(b, metric, w)  # (R,)
+    diffs = diffs[np.isfinite(diffs)]
+    if diffs.size:
+        low, high = np.quantile(diffs, [(1 - level) / 2, (1 + level) / 2])
+    else:
+        low = high = math.nan
+    return Difference(name, va, vb, va - vb, float(low), float(high), level, P, num_resamples)

@@ -1,0 +1,81 @@
+"""The paired bootstrap of viewseg.eval.bootstrap against hand-computed cases."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from viewseg.eval.bootstrap import PairAccumulators, paired_bootstrap, resample_weights
+from viewseg.eval.metrics import DepthAccumulator, SemanticConfusion
+
+
+def depth_pair(abs_error: float, pixels: int = 10) -> PairAccumulators:
+    """A pair whose every pixel (true depth 2 m) has the given absolute error; one class, always right."""
+    sem = SemanticConfusion(2)
+    sem.update(np.zeros(pixels, dtype=np.int64), np.zeros(pixels, dtype=np.int64))
+    depth = DepthAccumulator()
+    depth.update(np.full(pixels, 2.0 + abs_error), np.full(pixels, 2.0))
+    return PairAccumulators(sem, depth)
+
+
+def l1(sem, depth) -> float:
+    return depth.compute().l1
+
+
+def test_resample_weights_draw_each_resample_P_times():
+    w = resample_weights(5, 300, seed=1)
+    assert w.shape == (300, 5) and (w.sum(axis=1) == 5).all() and (w >= 0).all()
+    assert (w.mean(axis=0) > 0.8).all() and (w.mean(axis=0) < 1.2).all()  # each pair drawn once on average
+
+
+def test_interval_matches_the_enumerated_bootstrap_distribution():
+    """3 pairs with equal pixel counts and per-pair L1 differences 1, 2, 3 cm: the bootstrap distribution of the
+    pooled difference is that of the mean of 3 draws with replacement, enumerated here exactly (27 outcomes)."""
+    a = [depth_pair(e) for e in (0.01, 0.02, 0.03)]
+    b = [depth_pair(0.0) for _ in range(3)]
+    d = paired_bootstrap(a, b, l1, "l1", num_resamples=20000, seed=0)
+    assert d.estimate == pytest.approx(0.02) and d.a == pytest.approx(0.02) and d.b == 0
+    outcomes = np.sort([np.mean(c) for c in itertools.product((0.01, 0.02, 0.03), repeat=3)])  # (27,)
+    # the 2.5% / 97.5% quantiles of the 27 equally likely means: the lowest mean 0.01 has mass 1/27 = 3.7% > 2.5%
+    assert outcomes[0] == pytest.approx(0.01) and outcomes[-1] == pytest.approx(0.03)
+    assert d.low == pytest.approx(0.01) and d.high == pytest.approx(0.03)
+    assert d.excludes_zero and d.sign == 1
+    # the 50% interval: the quartiles of the enumerated distribution (its CDF is >= 0.1 away from 0.25 and 0.75
+    # at every jump, so 20000 resamples land on the same outcome)
+    cdf = np.arange(1, 28) / 27
+    q25, q75 = outcomes[np.searchsorted(cdf, 0.25)], outcomes[np.searchsorted(cdf, 0.75)]
+    assert (q25, q75) == (pytest.approx(0.05 / 3), pytest.approx(0.07 / 3))
+    half = paired_bootstrap(a, b, l1, "l1", num_resamples=20000, level=0.5, seed=0)
+    assert half.low == pytest.approx(q25) and half.high == pytest.approx(q75)
+
+
+def test_pairing_removes_shared_variation():
+    """b is a plus a constant 1 cm on every pair: the paired interval is exactly [-1 cm, -1 cm] although the
+    pairs themselves vary a lot."""
+    errors = [0.0, 0.5, 2.0, 0.1, 1.0]
+    a = [depth_pair(e) for e in errors]
+    b = [depth_pair(e + 0.01) for e in errors]
+    d = paired_bootstrap(a, b, l1, num_resamples=500)
+    assert d.estimate == pytest.approx(-0.01)
+    assert d.low == pytest.approx(-0.01) and d.high == pytest.approx(-0.01)
+    assert d.excludes_zero and d.sign == -1
+
+
+def test_same_method_gives_a_zero_interval_and_no_finding():
+    a = [depth_pair(e) for e in (0.1, 0.3)]
+    d = paired_bootstrap(a, a, l1)
+    assert (d.estimate, d.low, d.high) == (0, 0, 0) and not d.excludes_zero and d.sign == 0
+
+
+def test_pooled_metric_weights_pairs_by_pixels():
+    """The pooled L1 of a 10-pixel pair with error 1 and a 30-pixel pair with error 0 is 0.25, not 0.5."""
+    a = [depth_pair(1.0, pixels=10), depth_pair(0.0, pixels=30)]
+    b = [depth_pair(0.0, pixels=10), depth_pair(0.0, pixels=30)]
+    assert paired_bootstrap(a, b, l1, num_resamples=10).estimate == pytest.approx(0.25)
+
+
+def test_mismatched_pairs_are_refused():
+    with pytest.raises(ValueError, match="same pairs"):
+        paired_bootstrap([depth_pair(0.0)], [depth_pair(0.0), depth_pair(0.0)], l1)
+    with pytest.raises(ValueError, match="no test pairs"):
+        paired_bootstrap([], [], l1)
