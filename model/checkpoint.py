@@ -214,3 +214,29 @@ def load_for_finetune(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[s
         log(f"init-from {ckpt.path}: {old_k} -> {new_k} classes; re-initialised the semantic head layer(s) "
             f"{', '.join(reinit)}; every other parameter loaded")
     return reinit
+
+
+def load_encoder_from(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[str], None] = print) -> int:
+    """Copy a checkpoint's ``encoder.*`` weights (any method with a :class:`~viewseg.model.encoder.SegmentationEncoder`
+    named ``encoder``: ViewSeg, the seg2d network) into ``model.encoder``; returns the number of tensors loaded.
+
+    Raises :class:`CheckpointError` naming the file when the checkpoint has no encoder or one of another
+    architecture (backbone, feature_dim).
+    """
+    encoder = getattr(model, "encoder", None)
+    if encoder is None:
+        raise CheckpointError(f"the model ({type(model).__name__}) has no encoder to initialise from {ckpt.path}")
+    theirs = {k[len("encoder."):]: v for k, v in ckpt.model.items() if k.startswith("encoder.")}
+    if not theirs:
+        raise CheckpointError(f"{ckpt.path}: has no encoder.* weights (method {ckpt.config.get('method')!r})")
+    own = encoder.state_dict()
+    m = ckpt.config.get("model", {})
+    arch = f"backbone {m.get('backbone')!r}, feature_dim {m.get('feature_dim')}"
+    missing, unexpected = sorted(set(own) - set(theirs)), sorted(set(theirs) - set(own))
+    bad = [k for k in set(own) & set(theirs) if own[k].shape != theirs[k].shape]
+    if missing or unexpected or bad:
+        raise CheckpointError(f"{ckpt.path}: its encoder ({arch}) does not fit this model's: missing {missing[:4]}, "
+                              f"unexpected {unexpected[:4]}, other shapes {sorted(bad)[:4]}")
+    encoder.load_state_dict(theirs)
+    log(f"init-encoder-from {ckpt.path}: {len(theirs)} encoder tensors ({arch}, step {ckpt.step})")
+    return len(theirs)

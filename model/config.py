@@ -6,10 +6,13 @@ Every field is a plain ``str``/``int``/``float``/``bool``/``None`` so that
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 #: Backbones of the DeepLabv3+ encoder that are supported (segmentation_models_pytorch encoder names).
 BACKBONES = ("resnet18", "resnet34", "resnet50")
+
+#: ``ModelConfig.density_activation`` values.
+DENSITY_ACTIVATIONS = ("relu", "softplus")
 
 
 @dataclass
@@ -77,6 +80,19 @@ class ModelConfig:
     semantic_weight: float = 0.04
     """lambda of the training loss L = L_rgb + lambda * L_semantic (the paper: 0.04; viewseg.model.losses)."""
 
+    density_activation: str = field(default="relu", metadata={"choices": DENSITY_ACTIVATIONS})
+    """sigma = relu(raw) (the paper, NeRF, PixelNeRF) or softplus(raw): positive everywhere, so a ray whose raw
+    densities all start negative still gets a gradient (with relu such a ray renders nothing and learns nothing)."""
+
+    depth_weight: float = 0.0
+    """Weight of an optional L1 term between each pass's rendered depth and the true planar depth of the rays
+    (target and source-view rays with a hit; viewseg.model.losses). The paper trains without one: 0 = off."""
+
+    freeze_encoder_bn: bool = False
+    """Keep the encoder's batch-norm layers frozen in training (running statistics used and not updated, affine
+    parameters not trained; detectron2's FrozenBatchNorm), as the official code does at batch size 1. Meant
+    with a pretrained encoder (``--init-encoder-from``): a random encoder's BN statistics are 0 / 1."""
+
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
             raise ValueError(f"backbone must be one of {BACKBONES}, got {self.backbone!r}")
@@ -96,6 +112,11 @@ class ModelConfig:
             raise ValueError(f"importance sampling needs n_coarse >= 3, got {self.n_coarse}")
         if not 0.0 < self.near < self.far:
             raise ValueError(f"need 0 < near < far, got near={self.near}, far={self.far}")
+        if self.density_activation not in DENSITY_ACTIVATIONS:
+            raise ValueError(f"density_activation must be one of {DENSITY_ACTIVATIONS}, "
+                             f"got {self.density_activation!r}")
+        if not self.depth_weight >= 0:
+            raise ValueError(f"depth_weight must be >= 0, got {self.depth_weight}")
 
     @property
     def trunk_blocks(self) -> int:

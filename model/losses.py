@@ -5,11 +5,13 @@ For each rendering pass (coarse, and fine when the model has one)::
     L_pass = MSE(rgb, target rays) + MSE(rgb, source-view rays)
              + lambda * (CE(semantic logits, target rays) + CE(semantic logits, source-view rays))
 
-and ``L = L_coarse + L_fine``, lambda = 0.04. MSE is the mean over rays and channels of the squared error;
-CE is the mean per-ray cross-entropy over the rays whose label is not
+and ``L = L_coarse + L_fine``, lambda = 0.04 (plus, optionally, ``depth_weight * L1(depth)`` per pass: the mean
+absolute difference between rendered and true planar depth over the target and source-view rays that hit
+something; the paper has no such term, so it is off by default). MSE is the mean over rays and channels of the
+squared error; CE is the mean per-ray cross-entropy over the rays whose label is not
 :data:`~viewseg.labelmaps.IGNORE_INDEX`. A batch whose rays are all ignored gives CE = 0 (the sum over no ray
 divided by max(count, 1)), never 0 / 0. Both are computed in float32 whatever the autocast dtype.
-Depth is not supervised (as in the paper).
+Depth is not supervised unless ``depth_weight > 0`` (the paper: not supervised).
 """
 
 from __future__ import annotations
@@ -51,6 +53,9 @@ class LossTerms:
     fine_rgb_source: float | None = None
     fine_sem_target: float | None = None
     fine_sem_source: float | None = None
+    coarse_depth: float | None = None
+    """Coarse pass depth L1 (m) over the rays with true depth (None when the depth term is off)."""
+    fine_depth: float | None = None
 
     def as_dict(self) -> dict[str, float]:
         """``{"total": .., "coarse_rgb_target": .., ...}`` without the absent (None) terms."""
@@ -93,8 +98,17 @@ def _pass_terms(out, n_target: int, tgt_rgb, tgt_sem, src_rgb, src_sem) -> tuple
     )
 
 
+def depth_l1(depth: torch.Tensor, true_depth: torch.Tensor) -> torch.Tensor:
+    """Mean |depth - true| over the rays whose true depth is > 0 (float32); 0 with a graph when there is none."""
+    hit = true_depth > 0
+    if not hit.any():
+        return depth.float().sum() * 0.0
+    return (depth.float()[hit] - true_depth.float()[hit]).abs().mean()
+
+
 def viewseg_loss(result, tgt_rgb: torch.Tensor, tgt_sem: torch.Tensor, src_rgb: torch.Tensor,
-                 src_sem: torch.Tensor, semantic_weight: float = SEMANTIC_WEIGHT) -> LossTerms:
+                 src_sem: torch.Tensor, semantic_weight: float = SEMANTIC_WEIGHT, depth_weight: float = 0.0,
+                 tgt_depth: torch.Tensor | None = None, src_depth: torch.Tensor | None = None) -> LossTerms:
     """The ViewSeg loss of one model call whose rays are the target rays followed by the source-view rays.
 
     Args:
@@ -105,7 +119,11 @@ def viewseg_loss(result, tgt_rgb: torch.Tensor, tgt_sem: torch.Tensor, src_rgb: 
         src_rgb: (B, R_s, 3) true colours of the source-view rays (R_s may be 0).
         src_sem: (B, R_s) int64 true classes of the source-view rays.
         semantic_weight: lambda.
+        depth_weight: weight of the optional depth L1 term; > 0 needs ``tgt_depth`` (B, R_t) and ``src_depth``
+            (B, R_s), true planar depth in metres (0 = no hit).
     """
+    if depth_weight > 0 and (tgt_depth is None or src_depth is None):
+        raise ValueError("depth_weight > 0 needs the true depth of the target and source-view rays")
     n_target = tgt_rgb.shape[1]
     if result.coarse.rgb.shape[1] != n_target + src_rgb.shape[1]:
         raise ValueError(f"model returned {result.coarse.rgb.shape[1]} rays, expected {n_target} target + "
@@ -116,8 +134,11 @@ def viewseg_loss(result, tgt_rgb: torch.Tensor, tgt_sem: torch.Tensor, src_rgb: 
     for name, out in passes:
         rgb_t, rgb_s, sem_t, sem_s = _pass_terms(out, n_target, tgt_rgb, tgt_sem, src_rgb, src_sem)
         part = rgb_t + rgb_s + semantic_weight * (sem_t + sem_s)
-        total = part if total is None else total + part
         terms = {"rgb_target": rgb_t, "rgb_source": rgb_s, "sem_target": sem_t, "sem_source": sem_s}
+        if depth_weight > 0:
+            terms["depth"] = depth_l1(out.depth, torch.cat([tgt_depth, src_depth], dim=1))  # (B, R_t + R_s) rays
+            part = part + depth_weight * terms["depth"]
+        total = part if total is None else total + part
         for k, v in terms.items():
             values[f"{name}_{k}"] = float(v.detach())
     return LossTerms(total=total, **values)
@@ -140,7 +161,8 @@ def make_rays(batch) -> Rays:
     return Rays.cat(parts)
 
 
-def pair_loss(model, batch, semantic_weight: float = SEMANTIC_WEIGHT) -> LossTerms:
+def pair_loss(model, batch, semantic_weight: float = SEMANTIC_WEIGHT, depth_weight: float = 0.0) -> LossTerms:
     """The ViewSeg loss of one batch of pairs: all rays rendered in ONE model call (sources encoded once)."""
     result = model(batch.src_rgb, batch.src_K, batch.src_c2w, make_rays(batch), perturb=True)
-    return viewseg_loss(result, batch.tgt_rgb, batch.tgt_sem, batch.src_ray_rgb, batch.src_ray_sem, semantic_weight)
+    return viewseg_loss(result, batch.tgt_rgb, batch.tgt_sem, batch.src_ray_rgb, batch.src_ray_sem, semantic_weight,
+                        depth_weight, batch.tgt_depth, batch.src_ray_depth)

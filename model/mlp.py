@@ -6,7 +6,7 @@ Per source view j, for every point x (paper Sec. 3.2, supplementary):
     for i < combine_layer:   h_j = block_i(h_j + lin_z[i](phi_j(x)))        phi_j: sampled 256-d feature
     h = mean_j h_j                                        (after block combine_layer - 1)
     remaining trunk blocks on h (none with the defaults 5 = 3 + 2)
-    rgb, sigma = sigmoid / relu of rgb_out(relu(rgb_head(h)))           n_head_blocks blocks
+    rgb, sigma = sigmoid / relu of rgb_out(relu(rgb_head(h)))           n_head_blocks blocks (sigma: softplus option)
     logits     = sem_out(relu(sem_head(h)))                              n_head_blocks blocks
 
 Residual block: ``x + fc_1(relu(fc_0(relu(x))))`` with fc_1 zero-initialised (so each block starts as identity).
@@ -71,8 +71,12 @@ class ResnetFC(nn.Module):
         combine_layer: int,
         n_head_blocks: int,
         released_quirk: bool = False,
+        density_activation: str = "relu",
     ):
         super().__init__()
+        if density_activation not in ("relu", "softplus"):
+            raise ValueError(f"density_activation must be relu or softplus, got {density_activation!r}")
+        self.density = F.relu if density_activation == "relu" else F.softplus
         if not 1 <= combine_layer <= trunk_blocks:
             raise ValueError(f"need 1 <= combine_layer <= trunk_blocks, got {combine_layer}, {trunk_blocks}")
         self.hidden = hidden
@@ -138,5 +142,5 @@ class ResnetFC(nn.Module):
                 sem_h = block(sem_h)
         out = self.rgb_out(F.relu(rgb_h))  # (B, N, 4)
         logits = self.sem_out(F.relu(sem_h))  # (B, N, K)
-        return torch.sigmoid(out[..., :3]), F.relu(out[..., 3]), logits
+        return torch.sigmoid(out[..., :3]), self.density(out[..., 3]), logits
 

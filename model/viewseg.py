@@ -43,6 +43,20 @@ class ViewSeg(nn.Module, Method):
         self.mlp_fine = self._make_mlp() if cfg.n_fine > 0 and cfg.separate_fine_mlp else None
         self.inference = InferenceConfig()
         """How :func:`render_image` (and so :meth:`predict`) evaluates whole images; not part of the weights."""
+        if cfg.freeze_encoder_bn:
+            for bn in self._encoder_batch_norms():
+                bn.requires_grad_(False)
+
+    def _encoder_batch_norms(self) -> list[nn.Module]:
+        return [m for m in self.encoder.modules() if isinstance(m, nn.modules.batchnorm._BatchNorm)]
+
+    def train(self, mode: bool = True) -> "ViewSeg":
+        """``nn.Module.train``; with ``freeze_encoder_bn`` the encoder's batch norms stay in eval mode."""
+        super().train(mode)
+        if self.cfg.freeze_encoder_bn:
+            for bn in self._encoder_batch_norms():
+                bn.eval()
+        return self
 
     def _make_mlp(self) -> ResnetFC:
         cfg = self.cfg
@@ -55,6 +69,7 @@ class ViewSeg(nn.Module, Method):
             combine_layer=cfg.combine_layer,
             n_head_blocks=cfg.n_head_blocks,
             released_quirk=cfg.released_quirk,
+            density_activation=cfg.density_activation,
         )
 
     def mlp(self, fine: bool) -> ResnetFC:
@@ -230,7 +245,7 @@ class ViewSeg(nn.Module, Method):
         """The paper's loss (:func:`viewseg.model.losses.pair_loss`) of a batched PairSample."""
         from viewseg.model.losses import pair_loss
 
-        return pair_loss(self, batch, self.cfg.semantic_weight)
+        return pair_loss(self, batch, self.cfg.semantic_weight, self.cfg.depth_weight)
 
     def predict(self, sample, src_c2w: torch.Tensor, height: int, width: int) -> TargetPrediction:
         """The target camera of ``sample`` rendered whole from its source views (:func:`render_image`)."""

@@ -21,7 +21,8 @@ from viewseg.core.config import (ConfigError, add_config_arguments, add_set_argu
 
 from .config import PRESET_HELP, PRESETS, preset, run_config_from_yaml
 
-CONFIG_FLAGS = {"--scenes": "data.scenes", "--steps": "optim.steps", "--camera-noise-deg": "data.camera_noise_deg"}
+CONFIG_FLAGS = {"--scenes": "data.scenes", "--steps": "optim.steps", "--camera-noise-deg": "data.camera_noise_deg",
+                "--init-encoder-from": "init_encoder_from"}
 """The options of ``viewseg-train`` generated from config fields (every other key: ``--set``)."""
 
 SEG2D_FLAGS = {"--scenes": "data.scenes", "--backbone": "model.backbone", "--encoder-weights": "model.encoder_weights",

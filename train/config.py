@@ -14,6 +14,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import functools
+import math
 from dataclasses import dataclass, field
 import yaml
 
@@ -25,6 +26,9 @@ from viewseg.model.encoder import IMAGE_MULTIPLE
 
 #: Autocast dtypes of ``TrainConfig.amp_dtype``.
 AMP_DTYPES = ("auto", "bf16", "fp16")
+
+#: ``OptimConfig.lr_schedule`` values.
+LR_SCHEDULES = ("constant", "cosine")
 
 
 @dataclass
@@ -63,7 +67,14 @@ class OptimConfig:
     """Optimiser, loss weight, run length, seeds and the logging / checkpoint cadence."""
 
     lr: float = 5e-4
-    """Adam learning rate (the paper: 5e-4, constant)."""
+    """Adam learning rate (the paper: 5e-4, constant); the peak of the schedule below."""
+    warmup_steps: int = 0
+    """Linear learning-rate warm-up from lr / warmup_steps to lr over the first this many steps (0 = none)."""
+    lr_schedule: str = field(default="constant", metadata={"choices": LR_SCHEDULES})
+    """After the warm-up: ``constant`` (the paper) or ``cosine`` (half a cosine from lr down to
+    ``lr * final_lr_ratio`` at ``steps``). See :func:`learning_rate`."""
+    final_lr_ratio: float = 0.1
+    """Where ``cosine`` ends, as a fraction of lr."""
     steps: int = 2000
     """Optimiser steps in total (a resumed run continues up to this)."""
     batch_size: int = 1
@@ -113,6 +124,11 @@ class TrainConfig:
     falls back to eager with a warning). The first steps pay the compilation."""
     amp_dtype: str = field(default="auto", metadata={"choices": AMP_DTYPES})
     """Autocast dtype on CUDA: ``auto`` (bf16 when supported, else fp16), ``bf16`` or ``fp16``."""
+    init_encoder_from: str = field(default="", metadata={"metavar": "RUN"})
+    """Initialise the encoder (DeepLabv3+ backbone and decoder) from the ``encoder.*`` weights of another training
+    checkpoint or run folder, e.g. a ``viewseg-train-2d`` run on rendered views (the paper's encoder is pretrained
+    for 2D segmentation); "" = no. Applied after ``--init-from``, not when resuming. Backbone and
+    feature_dim must match."""
     cpu_threads: int = 0
     """Threads of torch's CPU operations during the run (``torch.set_num_threads``); 0 = torch's default
     (OMP_NUM_THREADS, else all cores). 1 avoids OpenMP spin-wait slowdowns on cores shared with other jobs."""
@@ -137,6 +153,29 @@ CPU_SMALL = TrainConfig(
     preset="cpu-small",
 )
 """A demo on 2 CPU cores: ResNet-34, 128x96, 256 target rays + 4 x 64 source rays, 32 + 32 samples."""
+
+CPU_QUALITY = TrainConfig(
+    model=ModelConfig(backbone="resnet34", num_classes=41, n_coarse=24, n_fine=24, density_activation="softplus",
+                      freeze_encoder_bn=True),
+    data=DataConfig(width=128, height=96, rays_per_image=512, source_rays_per_image=64),
+    optim=OptimConfig(lr=5e-4, steps=2000, warmup_steps=50, lr_schedule="cosine", final_lr_ratio=0.1,
+                      log_every=10, checkpoint_every=100, keep_every=0, preview_every=500),
+    preset="cpu-quality",
+)
+"""cpu-small changed to learn within a CPU budget (benchmarks/quality.py; the ablations in the README):
+
+* start the encoder from a 2D segmentation run (``--init-encoder-from RUN`` of ``viewseg-train-2d``; the paper's
+  DeepLabv3+ is pretrained on ADE20k, which cannot be downloaded here), and keep its batch norms frozen
+  (``freeze_encoder_bn``): at batch size 1 x 4 views the batch statistics are noisy, and the 2D run's statistics
+  fit the rendered rooms;
+* softplus densities: with relu, rays whose raw densities all start negative render nothing and get no gradient;
+* 512 target rays with 24 + 24 samples instead of 256 with 32 + 32: more supervised pixels per step at about the
+  same cost (the rooms are small; 24 stratified samples over 0.1-20 m still bracket every surface for the fine
+  pass);
+* 50 warm-up steps, then a cosine decay to 0.1 x lr: the fresh implicit function on top of a pretrained encoder
+  diverges less early and settles at the end of short runs.
+
+Without ``--init-encoder-from`` the frozen batch norms hold a random encoder's 0 / 1 statistics: use cpu-small."""
 
 PAPER = TrainConfig(
     model=ModelConfig(backbone="resnet50", num_classes=41, n_coarse=64, n_fine=64),
@@ -193,12 +232,15 @@ SEG2D = run_config_class("seg2d")(
 """The baselines' 2D network (method seg2d) on single views: ResNet-34, 128x96, batch 8, Adam 5e-4, 300 steps (the
 earlier viewseg-train-2d defaults, so its runs reproduce bit for bit)."""
 
-PRESETS: dict[str, TrainConfig] = {"cpu-tiny": CPU_TINY, "cpu-small": CPU_SMALL, "paper": PAPER, "seg2d": SEG2D}
+PRESETS: dict[str, TrainConfig] = {"cpu-tiny": CPU_TINY, "cpu-small": CPU_SMALL, "cpu-quality": CPU_QUALITY,
+                                   "paper": PAPER, "seg2d": SEG2D}
 """The named presets; :func:`preset` returns a copy."""
 
 PRESET_HELP: dict[str, str] = {
     "cpu-tiny": "tests / smoke runs: resnet18, 64x48, 64 rays + 4x16 source rays, 8+8 samples, 4 steps",
     "cpu-small": "demo on 2 CPU cores: resnet34, 128x96, 256 rays + 4x64 source rays, 32+32 samples, 2000 steps",
+    "cpu-quality": "cpu-small made to learn: 512 rays, 24+24 samples, softplus density, frozen encoder BN "
+                   "(use with --init-encoder-from a viewseg-train-2d run), warm-up + cosine lr",
     "paper": "the paper on GPUs: resnet50, 1024x768, 1024 rays + 4x256 source rays, 64+64 samples, batch 1/GPU",
     "seg2d": "the baselines' 2D network (method seg2d): resnet34, 128x96 views, batch 8, 300 steps",
 }
@@ -240,6 +282,9 @@ def validate(cfg: TrainConfig) -> None:
     if o.steps < 0 or o.batch_size < 1 or o.lr <= 0:
         raise ConfigError(f"need optim.steps >= 0, optim.batch_size >= 1, optim.lr > 0 "
                           f"(got {o.steps}, {o.batch_size}, {o.lr})")
+    if o.warmup_steps < 0 or not 0.0 <= o.final_lr_ratio <= 1.0 or o.lr_schedule not in LR_SCHEDULES:
+        raise ConfigError(f"need optim.warmup_steps >= 0, 0 <= optim.final_lr_ratio <= 1 and optim.lr_schedule in "
+                          f"{LR_SCHEDULES} (got {o.warmup_steps}, {o.final_lr_ratio}, {o.lr_schedule!r})")
     for name in ("log_every", "checkpoint_every"):
         if getattr(o, name) < 1:
             raise ConfigError(f"optim.{name} must be >= 1, got {getattr(o, name)}")
@@ -252,3 +297,18 @@ def validate(cfg: TrainConfig) -> None:
         raise ConfigError(f"amp_dtype must be one of {', '.join(AMP_DTYPES)}, got {cfg.amp_dtype!r}")
     if not (cfg.device in ("auto", "cpu", "cuda") or cfg.device.startswith("cuda:")):
         raise ConfigError(f"device must be auto, cpu, cuda or cuda:N, got {cfg.device!r}")
+
+
+def learning_rate(o: OptimConfig, step: int) -> float:
+    """The learning rate of optimiser step ``step`` (0-based): a pure function of the step, so a resumed run
+    continues the same schedule. Warm-up: ``lr * (step + 1) / warmup_steps`` for ``step < warmup_steps``; then
+    constant ``lr``, or for ``cosine`` ``lr * (r + (1 - r) * (1 + cos(pi * p)) / 2)`` with r = final_lr_ratio and p
+    the fraction of the post-warm-up steps done (0 at the first, 1 at ``steps``)."""
+    if step < o.warmup_steps:
+        return o.lr * (step + 1) / o.warmup_steps
+    if o.lr_schedule == "constant":
+        return o.lr
+    span = max(o.steps - o.warmup_steps, 1)
+    p = min((step - o.warmup_steps) / span, 1.0)
+    r = o.final_lr_ratio
+    return o.lr * (r + (1.0 - r) * 0.5 * (1.0 + math.cos(math.pi * p)))

@@ -53,7 +53,7 @@ from viewseg.model.registry import build_method, method_class
 from viewseg.trajectories.noise import CameraNoise, perturb_batch
 
 from .batches import BATCH_SOURCES
-from .config import TrainConfig, validate
+from .config import TrainConfig, learning_rate, validate
 
 
 class RunFolderError(ValueError):
@@ -284,8 +284,11 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
             rng = rng or state.rng[0]
         ckpt_io.restore_rng(*rng)
         log(f"resumed {last_path} at step {step}" + (f" (--init-from {init_from} ignored)" if init_from else ""))
-    elif init_from is not None:
-        ckpt_io.load_for_finetune(model, ckpt_io.load_checkpoint(init_from), log)
+    else:
+        if init_from is not None:
+            ckpt_io.load_for_finetune(model, ckpt_io.load_checkpoint(init_from), log)
+        if cfg.init_encoder_from:
+            ckpt_io.load_encoder_from(model, ckpt_io.load_checkpoint(cfg.init_encoder_from), log)
 
     if cfg.compile:
         if hasattr(model, "compile_point_mlps"):
@@ -339,6 +342,8 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
             if noise is not None:
                 batch = noisy_sources(batch, noise, step, info.rank)
             optimizer.zero_grad(set_to_none=True)
+            for group in optimizer.param_groups:
+                group["lr"] = learning_rate(o, step)
             with torch.autocast(device.type, dtype=ac_dtype or torch.float32, enabled=ac_dtype is not None):
                 terms = net(batch)
             if not math.isfinite(terms.as_dict()["total"]):

@@ -1,0 +1,127 @@
+"""The training recipe's levers: learning-rate schedule, softplus density, depth loss, frozen encoder batch norm and
+the encoder initialised from a 2D segmentation run."""
+
+import dataclasses
+
+import pytest
+import torch
+
+from viewseg.core.config import ConfigError
+from viewseg.model import ModelConfig, RayOutputs, RenderResult, ViewSeg
+from viewseg.model.checkpoint import CheckpointError
+from viewseg.model.losses import viewseg_loss
+from viewseg.model.mlp import ResnetFC
+from viewseg.train.config import OptimConfig, learning_rate, preset, validate
+from viewseg.train.trainer import train
+
+
+def test_learning_rate_warmup_then_cosine_by_hand():
+    o = OptimConfig(lr=1.0, steps=12, warmup_steps=4, lr_schedule="cosine", final_lr_ratio=0.2)
+    assert [learning_rate(o, s) for s in range(4)] == [0.25, 0.5, 0.75, 1.0]
+    assert learning_rate(o, 4) == pytest.approx(1.0)  # start of the cosine: p = 0
+    assert learning_rate(o, 8) == pytest.approx(0.2 + 0.8 * 0.5)  # half way: cos(pi / 2) = 0
+    assert learning_rate(o, 12) == pytest.approx(0.2) and learning_rate(o, 50) == pytest.approx(0.2)
+    lrs = [learning_rate(o, s) for s in range(4, 13)]
+    assert all(a >= b for a, b in zip(lrs, lrs[1:]))  # decreasing
+    const = OptimConfig(lr=0.5, steps=10)
+    assert {learning_rate(const, s) for s in range(10)} == {0.5}
+
+
+def test_schedule_settings_are_validated():
+    cfg = preset("cpu-tiny")
+    for bad in ({"warmup_steps": -1}, {"final_lr_ratio": 1.5}, {"lr_schedule": "linear"}):
+        c = dataclasses.replace(cfg, optim=dataclasses.replace(cfg.optim, **bad))
+        with pytest.raises(ConfigError, match="optim"):
+            validate(c)
+
+
+def test_training_applies_the_schedule(tiny_dataset_dir, tmp_path):
+    cfg = preset("cpu-tiny")
+    cfg.data.root, cfg.out_dir, cfg.cpu_threads = str(tiny_dataset_dir), str(tmp_path / "run"), 1
+    cfg.optim = dataclasses.replace(cfg.optim, steps=3, lr=1e-3, warmup_steps=2, lr_schedule="cosine",
+                                    final_lr_ratio=0.5, log_every=1, preview_every=0)
+    result = train(cfg, progress=False, log=lambda m: None)
+    # logged: the rate each step used; step 2 is the cosine's start (p = 0)
+    assert [r["lr"] for r in result.history] == pytest.approx([5e-4, 1e-3, 1e-3])
+    cfg.out_dir, cfg.optim.lr_schedule = str(tmp_path / "run2"), "constant"
+    cfg.optim.steps, cfg.optim.warmup_steps = 2, 0
+    assert [r["lr"] for r in train(cfg, progress=False, log=lambda m: None).history] == [1e-3, 1e-3]
+
+
+def test_softplus_density_is_positive_where_relu_is_zero():
+    torch.manual_seed(0)
+    kw = dict(d_in=6, d_latent=4, hidden=8, num_classes=3, trunk_blocks=2, combine_layer=1, n_head_blocks=1)
+    relu, soft = ResnetFC(**kw), ResnetFC(**kw, density_activation="softplus")
+    soft.load_state_dict(relu.state_dict())
+    x, z = torch.randn(1, 2, 50, 6), torch.randn(1, 2, 50, relu.latent_dim)
+    _, s_relu, _ = relu(x, z)
+    _, s_soft, _ = soft(x, z)
+    assert (s_relu == 0).any() and (s_soft > 0).all()
+    raw = torch.log(torch.expm1(s_soft))  # softplus^-1
+    torch.testing.assert_close(torch.relu(raw), s_relu, atol=1e-5, rtol=1e-5)
+    with pytest.raises(ValueError, match="density_activation"):
+        ModelConfig(density_activation="exp")
+
+
+def _ray_outputs(depth: torch.Tensor, num_classes: int = 3) -> RayOutputs:
+    b, r = depth.shape
+    return RayOutputs(rgb=torch.zeros(b, r, 3), semantic_logits=torch.zeros(b, r, num_classes), depth=depth,
+                      weights=torch.zeros(b, r, 2), t_vals=torch.zeros(b, r, 2), acc=torch.zeros(b, r))
+
+
+def test_depth_loss_by_hand():
+    """2 target rays + 1 source ray; the second target ray has no true depth. L1 = (|1-2| + |4-3|) / 2 = 1 per
+    pass; with weight 0.5 and two passes the total grows by 1.0 over the depth-free loss."""
+    depth = torch.tensor([[1.0, 9.0, 4.0]])
+    res = RenderResult(coarse=_ray_outputs(depth), fine=_ray_outputs(depth))
+    args = (torch.zeros(1, 2, 3), torch.zeros(1, 2, dtype=torch.long), torch.zeros(1, 1, 3),
+            torch.zeros(1, 1, dtype=torch.long))
+    plain = viewseg_loss(res, *args)
+    with_depth = viewseg_loss(res, *args, depth_weight=0.5, tgt_depth=torch.tensor([[2.0, 0.0]]),
+                              src_depth=torch.tensor([[3.0]]))
+    assert plain.coarse_depth is None and with_depth.coarse_depth == pytest.approx(1.0)
+    assert with_depth.fine_depth == pytest.approx(1.0)
+    assert float(with_depth.total - plain.total) == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="true depth"):
+        viewseg_loss(res, *args, depth_weight=0.5)
+
+
+def test_frozen_encoder_batch_norm_keeps_its_statistics():
+    cfg = ModelConfig(backbone="resnet18", num_classes=5, n_coarse=4, n_fine=0, freeze_encoder_bn=True)
+    model = ViewSeg(cfg).train()
+    bns = model._encoder_batch_norms()
+    assert bns and all(not bn.training for bn in bns) and model.mlp_coarse.training
+    assert all(not p.requires_grad for bn in bns for p in bn.parameters())
+    before = [bn.running_mean.clone() for bn in bns]
+    model.encode(torch.rand(1, 2, 3, 48, 64))
+    assert all(torch.equal(a, bn.running_mean) for a, bn in zip(before, bns))
+    free = ViewSeg(dataclasses.replace(cfg, freeze_encoder_bn=False)).train()
+    free.encode(torch.rand(1, 2, 3, 48, 64))
+    assert not all(torch.equal(torch.zeros_like(bn.running_mean), bn.running_mean)
+                   for bn in free._encoder_batch_norms())
+
+
+def test_encoder_initialised_from_a_2d_segmentation_run(tiny_dataset_dir, tmp_path):
+    from viewseg.train.cli import main_2d
+
+    seg = tmp_path / "seg2d"
+    assert main_2d(["--data", str(tiny_dataset_dir), "--out", str(seg), "--backbone", "resnet18", "--width", "64",
+                    "--height", "48", "--batch-size", "2", "--steps", "1", "--no-progress", "--device", "cpu",
+                    "--threads", "1"]) == 0
+    from viewseg.model.checkpoint import load_checkpoint
+
+    seg_enc = {k[len("encoder."):]: v for k, v in load_checkpoint(seg).model.items() if k.startswith("encoder.")}
+    cfg = preset("cpu-tiny")
+    cfg.data.root, cfg.out_dir, cfg.cpu_threads = str(tiny_dataset_dir), str(tmp_path / "vs"), 1
+    cfg.optim = dataclasses.replace(cfg.optim, steps=0, preview_every=0)
+    cfg.init_encoder_from = str(seg)
+    logs = []
+    result = train(cfg, progress=False, log=logs.append)
+    own = result.model.encoder.state_dict()
+    assert own.keys() == seg_enc.keys() and all(torch.equal(own[k], seg_enc[k]) for k in own)
+    assert any("init-encoder-from" in m for m in logs)
+    # another architecture: a clear error naming the checkpoint
+    cfg.out_dir = str(tmp_path / "vs34")
+    cfg.model = dataclasses.replace(cfg.model, backbone="resnet34")
+    with pytest.raises(CheckpointError, match=r"last\.ckpt.*does not fit"):
+        train(cfg, progress=False, log=lambda m: None)
