@@ -149,12 +149,14 @@ class PairDataset(Dataset):
         seed: seed of the pixel sampling (with the epoch and the item index).
         include_full_target: also return the whole target images (for previews and evaluation).
         max_pairs: keep only the first ``max_pairs`` pairs (scene by scene, in file order); None = all.
+        max_sources: give every pair only its first ``max_sources`` source views; None = all.
     """
 
     def __init__(self, root: str | Path, scenes: Sequence[str] | None = None, label_set: str = "nyu40",
                  image_size: tuple[int, int] | None = None, rays_per_image: int = 1024,
                  source_rays_per_image: int = 256, seed: int = 0, include_full_target: bool = False,
-                 max_pairs: int | None = None, source_size: tuple[int, int] | None = None):
+                 max_pairs: int | None = None, source_size: tuple[int, int] | None = None,
+                 max_sources: int | None = None):
         if rays_per_image < 1 or source_rays_per_image < 0:
             raise ValueError(f"rays_per_image must be >= 1 and source_rays_per_image >= 0, "
                              f"got {rays_per_image} and {source_rays_per_image}")
@@ -173,6 +175,10 @@ class PairDataset(Dataset):
             self.scenes.append(scene)
         if max_pairs is not None:
             self.items = self.items[:max_pairs]
+        if max_sources is not None:  # the input study: the first max_sources source views of every pair
+            if max_sources < 1:
+                raise ValueError(f"max_sources must be >= 1, got {max_sources}")
+            self.items = [(si, t, src[:max_sources]) for si, t, src in self.items]
         if not self.items:
             raise DatasetFolderError(f"{root}: no source-target pairs in {[s.folder.name for s in self.scenes]}")
         nsrc = {len(src) for _, _, src in self.items}

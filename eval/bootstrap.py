@@ -13,13 +13,17 @@ Per-pair accumulators come from :func:`viewseg.eval.evaluate.evaluate` (``EvalRe
 
 from __future__ import annotations
 
+import io
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
+from viewseg.core.io import atomic_write
 from viewseg.eval.metrics import DepthAccumulator, SemanticConfusion
+from viewseg.labelmaps import IGNORE_INDEX
 
 
 @dataclass(frozen=True)
@@ -150,3 +154,32 @@ def paired_bootstrap(
     else:
         low = high = math.nan
     return Difference(name, va, vb, va - vb, float(low), float(high), level, P, num_resamples)
+
+
+def save_pairs(path: str | Path, pairs: Sequence[PairAccumulators]) -> Path:
+    """Write per-pair accumulators as one ``.npz`` of plain arrays (conf (P, K, K), missed (P, K), depth counts
+    (P, 3, 4) and sums (P, 3, 2)), atomically; :func:`load_pairs` reads it without pickle."""
+    conf, missed, counts, sums = _stack(pairs)
+    buf = io.BytesIO()
+    np.savez(buf, conf=conf, missed=missed, counts=counts, sums=sums,
+             min_depth=np.float64(pairs[0].depth.min_depth))
+    path = Path(path)
+    with atomic_write(path) as f:
+        f.write(buf.getvalue())
+    return path
+
+
+def load_pairs(path: str | Path, stuff_ids: Iterable[int], ignore_index: int = IGNORE_INDEX) -> list[PairAccumulators]:
+    """Inverse of :func:`save_pairs` (depth counts split by the given stuff ids, as when they were made)."""
+    with np.load(Path(path), allow_pickle=False) as z:
+        conf, missed, counts, sums = z["conf"], z["missed"], z["counts"], z["sums"]
+        min_depth = float(z["min_depth"])
+    key = (frozenset(int(i) for i in stuff_ids), int(ignore_index))
+    out = []
+    for i in range(len(conf)):
+        depth = DepthAccumulator(min_depth)
+        depth.counts[:] = counts[i]
+        depth.sums[:] = sums[i]
+        depth._sem_key = key
+        out.append(PairAccumulators(SemanticConfusion.from_conf(conf[i], ignore_index, missed[i]), depth))
+    return out

@@ -134,10 +134,11 @@ def evaluate(model, dataset, noise: CameraNoise | None = None, save_dir: str | P
 
 
 def eval_dataset(data: str | Path, run_config: dict, scenes=None, label_set: str | None = None,
-                 size: tuple[int, int] | None = None, max_pairs: int | None = None):
+                 size: tuple[int, int] | None = None, max_pairs: int | None = None, max_sources: int | None = None):
     """The evaluation dataset at the training run's label set: targets at ``size`` = (W, H) (default the run's
     training resolution), source views always at the training resolution, as the model was trained on them
-    (the model renders any target resolution: rays come from the target's own intrinsics)."""
+    (the model renders any target resolution: rays come from the target's own intrinsics). ``max_sources``: give
+    every pair only its first so many source views (the paper's input study)."""
     from viewseg.data.pairs import PairDataset
 
     d = run_config["data"]
@@ -145,7 +146,7 @@ def eval_dataset(data: str | Path, run_config: dict, scenes=None, label_set: str
     train_size = (int(d["width"]), int(d["height"]))
     return PairDataset(data, scenes=scenes, label_set=ls.name, image_size=size or train_size, rays_per_image=1,
                           source_rays_per_image=0, include_full_target=True, max_pairs=max_pairs,
-                          source_size=train_size)
+                          source_size=train_size, max_sources=max_sources)
 
 
 def write_report(result: EvalResult, out_dir: str | Path, name: str, extra: dict | None = None) -> tuple[Path, Path]:

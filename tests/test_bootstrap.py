@@ -79,3 +79,15 @@ def test_mismatched_pairs_are_refused():
         paired_bootstrap([depth_pair(0.0)], [depth_pair(0.0), depth_pair(0.0)], l1)
     with pytest.raises(ValueError, match="no test pairs"):
         paired_bootstrap([], [], l1)
+
+
+def test_per_pair_accumulators_round_trip_through_npz(tmp_path):
+    from viewseg.eval.bootstrap import load_pairs, save_pairs
+
+    pairs = [depth_pair(e, pixels=n) for e, n in ((0.1, 5), (0.4, 7))]
+    path = save_pairs(tmp_path / "a.npz", pairs)
+    back = load_pairs(path, stuff_ids=[])
+    assert len(back) == 2
+    for p, q in zip(pairs, back):
+        assert np.array_equal(p.semantic.conf, q.semantic.conf) and np.array_equal(p.depth.sums, q.depth.sums)
+    assert paired_bootstrap(pairs, back, l1, num_resamples=20).estimate == 0
