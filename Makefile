@@ -1,6 +1,7 @@
 # viewseg: the two commands of the README.
 #   make demo   installs what is missing, then runs the whole pipeline on the built-in scenes (outputs/demo/)
 #   make test   installs what is missing, then runs the test suite
+#   make quality [SEED=S]  the quality benchmark on rooms generated from seed S (about an hour)
 #
 # Installing is idempotent: Debian packages only when missing, the virtual environment only when
 # pyproject.toml changed since the last install. Override PYTHON, VENV or DEMO_OUT on the command line.
@@ -26,7 +27,7 @@ DEB_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libusb-1.0-0
 
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: demo test install system-deps clean-demo
+.PHONY: demo test quality install system-deps clean-demo
 
 install: system-deps $(STAMP)
 
@@ -47,6 +48,12 @@ $(STAMP): pyproject.toml
 
 test: install
 	$(BIN)/python -m pytest -q
+
+# the quality benchmark (benchmarks/quality.py): its own rooms from SEED, every training, the paper's findings with
+# bootstrap intervals; about an hour on 2 CPU cores. Results in outputs/quality/seed$(SEED)/results.md
+SEED ?= 0
+quality: install
+	$(BIN)/python benchmarks/quality.py --seed $(SEED)
 
 demo: install
 	$(BIN)/viewseg-synth --out $(DEMO_OUT)/scenes --num-scenes 6 --seed 0

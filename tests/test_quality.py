@@ -1,0 +1,42 @@
+"""benchmarks/quality.py end to end at smoke size: data from a seed, every training, every row, the findings."""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def load_quality():
+    spec = importlib.util.spec_from_file_location("quality_bench", ROOT / "benchmarks" / "quality.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # its dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_quality_benchmark_smoke(tmp_path, capsys):
+    quality = load_quality()
+    out = tmp_path / "q"
+    assert quality.main(["--seed", "3", "--out", str(out), "--budget", "smoke", "--preset", "cpu-tiny",
+                         "--resamples", "50"]) == 0
+    doc = json.loads((out / "results.json").read_text())
+    assert doc["settings"]["seed"] == 3 and doc["settings"]["test_rooms"] == ["synth_002"]
+    rows = doc["rows"]
+    for name in ("pretrained", "finetuned", "finetuned-1view", "cloudseg", "oracle", "noise10@10", "finetuned@10"):
+        assert rows[name]["num_pairs"] == 3, name
+    assert [f["finding"] for f in doc["findings"]] == ["finetune", "noise", "cloudseg", "views"]
+    for f in doc["findings"]:
+        m = f["miou"]
+        assert m["low"] <= m["difference"] <= m["high"] or m["low"] == m["high"]
+        assert m["num_pairs"] == 3 and m["num_resamples"] == 50
+    text = (out / "results.md").read_text()
+    assert "4 source views vs 1" in text and "min wall time" in text
+    assert (out / "robustness.png").stat().st_size > 1000
+    assert list((out / "figures").glob("*.png"))
+    # rerun: everything is reused (no training step, no evaluation), same findings
+    assert quality.main(["--seed", "3", "--out", str(out), "--budget", "smoke", "--preset", "cpu-tiny",
+                         "--resamples", "50"]) == 0
+    assert json.loads((out / "results.json").read_text())["findings"] == doc["findings"]
