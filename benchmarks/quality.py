@@ -44,6 +44,18 @@ FINDINGS = (
 )
 LEVELS = (0.0, 2.5, 5.0, 7.5, 10.0)
 
+#: ``--ablations``: pre-training runs of ablation_steps each, one lever changed from the preset (name, --set
+#: overrides, whether the encoder starts from the 2D network).
+ABLATIONS = (
+    ("preset", [], True),
+    ("no encoder init", ["model.freeze_encoder_bn=false"], False),
+    ("batch norm not frozen", ["model.freeze_encoder_bn=false"], True),
+    ("relu density", ["model.density_activation=relu"], True),
+    ("constant lr", ["optim.warmup_steps=0", "optim.lr_schedule=constant"], True),
+    ("256 rays, 32+32 samples", ["data.rays_per_image=256", "model.n_coarse=32", "model.n_fine=32"], True),
+    ("+ depth loss 0.1", ["model.depth_weight=0.1"], True),
+)
+
 
 @dataclass(frozen=True)
 class Budget:
@@ -63,15 +75,16 @@ class Budget:
     eval_width: int
     eval_height: int
     figures: int
+    ablation_steps: int
 
 
 BUDGETS = {
     # about 60-70 minutes on the 2-core machine; 3 test rooms x 20 pairs
     "full": Budget(6, 3, 3, 40, 320, 240, seg2d_steps=600, pretrain_steps=900, finetune_steps=300,
-                   test_pairs_per_room=20, eval_width=64, eval_height=48, figures=4),
+                   test_pairs_per_room=20, eval_width=64, eval_height=48, figures=4, ablation_steps=300),
     # the test suite's run: tiny sizes, minutes
     "smoke": Budget(1, 1, 1, 12, 128, 96, seg2d_steps=2, pretrain_steps=2, finetune_steps=2,
-                    test_pairs_per_room=3, eval_width=32, eval_height=16, figures=1),
+                    test_pairs_per_room=3, eval_width=32, eval_height=16, figures=1, ablation_steps=2),
 }
 
 
@@ -121,75 +134,129 @@ def train_all(out: Path, b: Budget, preset: str, log) -> dict[str, Path]:
     return {k: runs / k for k in ("seg2d", "pretrain", "finetune", "finetune-noise10")}
 
 
-def evaluate_all(out: Path, b: Budget, runs: dict[str, Path], log) -> dict:
-    """Every evaluated row: name -> EvalResult (per-pair counts kept in eval/<name>.npz for resuming)."""
-    import torch
+class Evaluator:
+    """Evaluations on the test rooms' first ``test_pairs_per_room`` pairs each, kept in ``eval/<name>.npz`` (the
+    per-pair counts) + ``eval/<name>.json`` (the metrics) and reused on a rerun."""
 
-    from viewseg.eval.baselines import evaluate_baselines
-    from viewseg.eval.bootstrap import load_pairs, save_pairs
-    from viewseg.core.io import write_json
-    from viewseg.eval.evaluate import EvalResult, eval_dataset, evaluate, load_model
-    from viewseg.model import prepare_device
-    from viewseg.trajectories.noise import CameraNoise
+    def __init__(self, out: Path, b: Budget, runs: dict[str, Path], log):
+        from viewseg.model import prepare_device
 
-    prepare_device("cpu")
-    torch.manual_seed(0)
-    _, _, test = _rooms(b)
-    size = (b.eval_width, b.eval_height)
-    results: dict[str, EvalResult] = {}
-    cache = out / "eval"
+        prepare_device("cpu")
+        self.out, self.b, self.runs, self.log = out, b, runs, log
+        self.results: dict = {}
 
-    def dataset_for(run_cfg: dict, max_sources=None):
-        ds = eval_dataset(out / "dataset", run_cfg, scenes=test, size=size, max_sources=max_sources)
-        keep = []  # the first test_pairs_per_room pairs of each test room
-        for i, item in enumerate(ds.items):
-            if sum(1 for j in keep if ds.items[j][0] == item[0]) < b.test_pairs_per_room:
-                keep.append(i)
-        ds.items = [ds.items[i] for i in keep]
+    def dataset(self, run_cfg: dict, max_sources=None):
+        from viewseg.eval.evaluate import eval_dataset
+
+        b = self.b
+        ds = eval_dataset(self.out / "dataset", run_cfg, scenes=_rooms(b)[2], size=(b.eval_width, b.eval_height),
+                          max_sources=max_sources)
+        count: dict[int, int] = {}
+        keep = []
+        for item in ds.items:  # (scene index, target, sources), scene by scene
+            if count.get(item[0], 0) < b.test_pairs_per_room:
+                keep.append(item)
+                count[item[0]] = count.get(item[0], 0) + 1
+        ds.items = keep
         return ds
 
-    def cached(name: str, make) -> None:
-        path = cache / f"{name}.npz"
-        meta = cache / f"{name}.json"
+    def row(self, name: str, make):
+        """The EvalResult of ``make() -> (EvalResult, stuff_ids)``, or the saved one."""
+        from viewseg.core.io import write_json
+        from viewseg.eval.bootstrap import load_pairs, save_pairs
+        from viewseg.eval.evaluate import EvalResult
+
+        path, meta = self.out / "eval" / f"{name}.npz", self.out / "eval" / f"{name}.json"
         if path.is_file() and meta.is_file():
-            res = EvalResult.from_dict(json.loads(meta.read_text()))
-            res.per_pair = load_pairs(path, stuff_ids=json.loads(meta.read_text())["stuff_ids"])
+            doc = json.loads(meta.read_text())
+            res = EvalResult.from_dict(doc)
+            res.per_pair = load_pairs(path, stuff_ids=doc["stuff_ids"])
         else:
             res, stuff = make()
-            cache.mkdir(parents=True, exist_ok=True)
+            path.parent.mkdir(parents=True, exist_ok=True)
             save_pairs(path, res.per_pair)
             write_json(meta, {**res.to_dict(), "stuff_ids": sorted(stuff)})
-        results[name] = res
-        log(f"{name}: mIoU {res.semantic.miou:.2f}, IoU^T {res.semantic.iou_things:.2f}, "
-            f"depth L1 {res.depth.l1:.3f} m ({res.num_pairs} pairs)")
+        self.results[name] = res
+        self.log(f"{name}: mIoU {res.semantic.miou:.2f}, IoU^T {res.semantic.iou_things:.2f}, "
+                 f"depth L1 {res.depth.l1:.3f} m ({res.num_pairs} pairs)")
+        return res
 
-    def viewseg_eval(run: str, noise_deg: float = 0.0, max_sources=None, save=None):
+    def viewseg(self, name: str, run: Path, noise_deg: float = 0.0, max_sources=None, save=None):
+        from viewseg.eval.evaluate import evaluate, load_model
+        from viewseg.trajectories.noise import CameraNoise
+
         def make():
-            model, cfg = load_model(runs[run])
-            ds = dataset_for(cfg, max_sources)
+            model, cfg = load_model(run)
+            ds = self.dataset(cfg, max_sources)
             noise = CameraNoise(rotation_deg=noise_deg) if noise_deg > 0 else None
             return evaluate(model, ds, noise, save_dir=save, progress=False), ds.label_set.stuff_ids
-        return make
+        return self.row(name, make)
 
-    cached("pretrained", viewseg_eval("pretrain"))
-    cached("finetuned", viewseg_eval("finetune", save=out / "predictions" / "finetuned"))
-    cached("finetuned-1view", viewseg_eval("finetune", max_sources=1))
-    for level in LEVELS[1:]:
-        cached(f"finetuned@{level:g}", viewseg_eval("finetune", level))
-    for level in LEVELS:
-        cached(f"noise10@{level:g}", viewseg_eval("finetune-noise10", level))
+    def baseline(self, variant: str):
+        from viewseg.eval.baselines import evaluate_baselines
+        from viewseg.eval.evaluate import load_model
 
-    def baseline(variant: str):
         def make():
-            _, cfg = load_model(runs["seg2d"])
-            ds = dataset_for(cfg)
-            return evaluate_baselines(runs["seg2d"], ds, [variant], progress=False)[variant], ds.label_set.stuff_ids
-        return make
+            _, cfg = load_model(self.runs["seg2d"])
+            ds = self.dataset(cfg)
+            res = evaluate_baselines(self.runs["seg2d"], ds, [variant], progress=False)[variant]
+            return res, ds.label_set.stuff_ids
+        return self.row(variant, make)
 
+
+def evaluate_all(ev: Evaluator) -> dict:
+    """Every row of the benchmark: name -> EvalResult."""
+    runs = ev.runs
+    ev.viewseg("pretrained", runs["pretrain"])
+    ev.viewseg("finetuned", runs["finetune"], save=ev.out / "predictions" / "finetuned")
+    ev.viewseg("finetuned-1view", runs["finetune"], max_sources=1)
+    for level in LEVELS[1:]:
+        ev.viewseg(f"finetuned@{level:g}", runs["finetune"], level)
+    for level in LEVELS:
+        ev.viewseg(f"noise10@{level:g}", runs["finetune-noise10"], level)
     for v in ("cloudseg", "oracle"):
-        cached(v, baseline(v))
+        ev.baseline(v)
+    results = dict(ev.results)
     results["finetuned@0"] = results["finetuned"]
     return results
+
+
+def run_ablations(ev: Evaluator, preset: str, num_resamples: int, seed: int) -> str:
+    """Pre-train one run per :data:`ABLATIONS` entry for ``ablation_steps`` and compare each with the preset's
+    (mIoU and depth L1 differences with paired bootstrap intervals); returns the markdown of ``ablations.md``."""
+    from viewseg.eval.bootstrap import paired_bootstrap
+    from viewseg.labelmaps import get_label_set
+
+    b, out = ev.b, ev.out
+    pre = _rooms(b)[0]
+    rows = {}
+    for name, sets, init in ABLATIONS:
+        slug = "ablation-" + "".join(c if c.isalnum() else "-" for c in name).strip("-")
+        cmd = [_bin("viewseg-train"), "--data", str(out / "dataset"), "--preset", preset, "--no-progress",
+               "--resume", "--scenes", *pre, "--out", str(out / "runs" / slug), "--steps", str(b.ablation_steps)]
+        if init:
+            cmd += ["--init-encoder-from", str(ev.runs["seg2d"])]
+        for kv in sets:
+            cmd += ["--set", kv]
+        _run(cmd, ev.log)
+        rows[name] = ev.viewseg(slug, out / "runs" / slug)
+    ref = rows["preset"]
+    stuff = get_label_set(ref.label_set).stuff_ids
+    lines = [f"# Ablations of {preset}: pre-training only, {b.ablation_steps} steps each, on the test pairs", "",
+             "| run | mIoU | IoU^T | depth L1 (m) | d mIoU vs preset [95% CI] | d L1 vs preset [95% CI] |",
+             "|---|---|---|---|---|---|"]
+    for name, res in rows.items():
+        cells = ["", ""]
+        if name != "preset":
+            m = paired_bootstrap(res.per_pair, ref.per_pair, lambda s, d: s.compute(stuff).miou, "mIoU",
+                                 num_resamples, seed=seed)
+            d = paired_bootstrap(res.per_pair, ref.per_pair, lambda s, d: d.compute().l1, "L1", num_resamples,
+                                 seed=seed)
+            cells = [f"{m.estimate:+.2f} [{m.low:+.2f}, {m.high:+.2f}]", f"{d.estimate:+.3f} [{d.low:+.3f}, "
+                     f"{d.high:+.3f}]"]
+        lines.append(f"| {name} | {res.semantic.miou:.2f} | {res.semantic.iou_things:.2f} | {res.depth.l1:.3f} | "
+                     f"{cells[0]} | {cells[1]} |")
+    return "\n".join(lines) + "\n"
 
 
 def findings(results: dict, num_resamples: int, seed: int) -> list[dict]:
@@ -254,6 +321,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="sizes: full (the benchmark, about an hour on 2 cores) or smoke (tests)")
     ap.add_argument("--preset", default="cpu-quality", help="training preset of the ViewSeg runs")
     ap.add_argument("--resamples", type=int, default=2000, help="bootstrap resamples per interval")
+    ap.add_argument("--ablations", action="store_true",
+                    help="afterwards, one pre-training run per lever of the preset (ABLATIONS, ablation_steps "
+                         "each) compared with the preset's own: ablations.md")
     args = ap.parse_args(argv)
     out = args.out or Path("outputs") / "quality" / f"seed{args.seed}"
     out.mkdir(parents=True, exist_ok=True)
@@ -262,7 +332,8 @@ def main(argv: list[str] | None = None) -> int:
     log = lambda m: print(f"[quality {time.perf_counter() - t0:7.0f} s] {m}", flush=True)  # noqa: E731
     prepare_data(out, args.seed, b, log)
     runs = train_all(out, b, args.preset, log)
-    results = evaluate_all(out, b, runs, log)
+    ev = Evaluator(out, b, runs, log)
+    results = evaluate_all(ev)
     if b.figures:
         _run([_bin("viewseg-figures"), str(out / "predictions" / "finetuned"), str(out / "dataset"), "--out",
               str(out / "figures"), "--max", str(b.figures), "--no-progress"], log)
@@ -275,6 +346,13 @@ def main(argv: list[str] | None = None) -> int:
     write_outputs(out, results, found, settings, b)
     print((out / "results.md").read_text())
     print(f"quality: {wall:.1f} min wall time; results in {out}")
+    if args.ablations:
+        from viewseg.core.io import write_text
+
+        text = run_ablations(ev, args.preset, args.resamples, args.seed)
+        text += f"\n{(time.perf_counter() - t0) / 60:.1f} min wall time in all (the benchmark included).\n"
+        write_text(out / "ablations.md", text)
+        print(text)
     return 0
 
 

@@ -36,7 +36,11 @@ def test_quality_benchmark_smoke(tmp_path, capsys):
     assert "4 source views vs 1" in text and "min wall time" in text
     assert (out / "robustness.png").stat().st_size > 1000
     assert list((out / "figures").glob("*.png"))
-    # rerun: everything is reused (no training step, no evaluation), same findings
+    # rerun with two of the ablations: the benchmark's rows are reused (same findings), the ablation rows added
+    quality.ABLATIONS = (quality.ABLATIONS[0], ("relu density", ["model.density_activation=relu"], True))
     assert quality.main(["--seed", "3", "--out", str(out), "--budget", "smoke", "--preset", "cpu-tiny",
-                         "--resamples", "50"]) == 0
+                         "--resamples", "50", "--ablations"]) == 0
     assert json.loads((out / "results.json").read_text())["findings"] == doc["findings"]
+    abl = (out / "ablations.md").read_text()
+    assert "| preset |" in abl and "| relu density |" in abl
+    assert "relu" in (out / "runs" / "ablation-relu-density" / "config.yaml").read_text()
