@@ -58,20 +58,22 @@ quality: install
 demo: install
 	$(BIN)/viewseg-synth --out $(DEMO_OUT)/scenes --num-scenes 6 --seed 0
 	$(BIN)/viewseg-render $(DEMO_OUT)/scenes --out $(DEMO_OUT)/dataset --width 320 --height 240 --views 40 --workers 2
-	@# pre-train on three rooms, fine-tune from that checkpoint on two others (with exact and with noisy source
-	@# cameras), train the baselines' 2D network on those five rooms, hold the last room out for every evaluation
-	$(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_000 synth_001 synth_002 \
-	    --out $(DEMO_OUT)/runs/pretrain --preset cpu-small --steps $(DEMO_PRETRAIN_STEPS) --resume \
-	    --set optim.preview_every=$(DEMO_PRETRAIN_STEPS) --set optim.checkpoint_every=20
-	$(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_003 synth_004 \
-	    --out $(DEMO_OUT)/runs/finetune --preset cpu-small --steps $(DEMO_FINETUNE_STEPS) --resume \
-	    --init-from $(DEMO_OUT)/runs/pretrain --set optim.preview_every=$(DEMO_FINETUNE_STEPS) --set optim.checkpoint_every=20
-	$(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_003 synth_004 \
-	    --out $(DEMO_OUT)/runs/finetune-noise10 --preset cpu-small --steps $(DEMO_FINETUNE_STEPS) --resume \
-	    --init-from $(DEMO_OUT)/runs/pretrain --camera-noise-deg 10 \
-	    --set optim.preview_every=$(DEMO_FINETUNE_STEPS) --set optim.checkpoint_every=20
+	@# the 2D network on the five training rooms (the baselines, and the ViewSeg encoder's 2D pretraining); ViewSeg
+	@# (preset cpu-quality, encoder from the 2D network) pre-trained on three rooms, fine-tuned from that checkpoint
+	@# on two others (with exact and with noisy source cameras); the last room is held out for every evaluation
 	$(BIN)/viewseg-train-2d --data $(DEMO_OUT)/dataset --scenes synth_000 synth_001 synth_002 synth_003 synth_004 \
 	    --out $(DEMO_OUT)/runs/seg2d --steps $(DEMO_SEG2D_STEPS) --resume
+	$(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_000 synth_001 synth_002 \
+	    --out $(DEMO_OUT)/runs/pretrain --preset cpu-quality --init-encoder-from $(DEMO_OUT)/runs/seg2d \
+	    --steps $(DEMO_PRETRAIN_STEPS) --resume --set optim.preview_every=$(DEMO_PRETRAIN_STEPS) \
+	    --set optim.checkpoint_every=20
+	$(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_003 synth_004 \
+	    --out $(DEMO_OUT)/runs/finetune --preset cpu-quality --steps $(DEMO_FINETUNE_STEPS) --resume \
+	    --init-from $(DEMO_OUT)/runs/pretrain --set optim.preview_every=$(DEMO_FINETUNE_STEPS) --set optim.checkpoint_every=20
+	$(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_003 synth_004 \
+	    --out $(DEMO_OUT)/runs/finetune-noise10 --preset cpu-quality --steps $(DEMO_FINETUNE_STEPS) --resume \
+	    --init-from $(DEMO_OUT)/runs/pretrain --camera-noise-deg 10 \
+	    --set optim.preview_every=$(DEMO_FINETUNE_STEPS) --set optim.checkpoint_every=20
 	$(BIN)/viewseg-eval $(DEMO_OUT)/runs/pretrain $(DEMO_OUT)/dataset $(HELDOUT) --out $(DEMO_OUT)/results/eval/pretrain
 	$(BIN)/viewseg-eval $(DEMO_OUT)/runs/finetune $(DEMO_OUT)/dataset $(HELDOUT) --out $(DEMO_OUT)/results/eval/finetune \
 	    --save-predictions $(DEMO_OUT)/results/predictions/finetune
