@@ -3,9 +3,11 @@
     python benchmarks/quality.py --seed S [--out outputs/quality/seedS] [--budget full|smoke] [--preset cpu-quality]
     make quality SEED=S
 
-From ``--seed`` it generates its own rooms (``viewseg-synth``): pre-training rooms, a disjoint fine-tuning set and
-held-out test rooms; renders them (``viewseg-render``), trains the 2D network (``viewseg-train-2d``: the encoder's
-2D pretraining, CloudSeg's labels and depth, the target-view oracle), pre-trains ViewSeg (encoder initialised from
+From ``--seed`` it generates its own rooms (``viewseg-synth``) in two domains, as the paper's Hypersim -> Replica:
+pre-training rooms (bedrooms, living rooms, offices), and kitchens, dining rooms and bathrooms split into a
+fine-tuning set and held-out test rooms; renders them (``viewseg-render``), trains the 2D network
+(``viewseg-train-2d`` on the pre-training and fine-tuning rooms: the encoder's 2D pretraining, CloudSeg's labels
+and depth, the target-view oracle), pre-trains ViewSeg (encoder initialised from
 the 2D network), fine-tunes it on the fine-tuning rooms with exact and with 10-deg noisy source cameras, and
 evaluates everything on the test rooms' pairs at the same resolution with the same metrics
 (:func:`viewseg.eval.evaluate.evaluate`). Every step is resumable: rerunning the command skips what is done (the
@@ -44,6 +46,12 @@ FINDINGS = (
 )
 LEVELS = (0.0, 2.5, 5.0, 7.5, 10.0)
 
+#: The two domains (the paper: Hypersim for pre-training, Replica for fine-tuning and test): pre-training rooms are
+#: of these types; fine-tuning and test rooms of the others, whose objects (kitchen, dining and bathroom fixtures)
+#: the pre-training rooms mostly lack.
+SOURCE_TYPES = ("bedroom", "living_room", "office")
+TARGET_TYPES = ("kitchen", "dining_room", "bathroom")
+
 #: ``--ablations``: pre-training runs of ablation_steps each, one lever changed from the preset (name, --set
 #: overrides, whether the encoder starts from the 2D network).
 ABLATIONS = (
@@ -79,8 +87,8 @@ class Budget:
 
 
 BUDGETS = {
-    # about 60-70 minutes on the 2-core machine; 3 test rooms x 20 pairs
-    "full": Budget(6, 3, 3, 40, 320, 240, seg2d_steps=600, pretrain_steps=900, finetune_steps=300,
+    # about 50 minutes on the 2-core machine; 3 test rooms x 20 pairs
+    "full": Budget(6, 3, 3, 40, 320, 240, seg2d_steps=1500, pretrain_steps=800, finetune_steps=300,
                    test_pairs_per_room=20, eval_width=64, eval_height=48, figures=4, ablation_steps=300),
     # the test suite's run: tiny sizes, minutes
     "smoke": Budget(1, 1, 1, 12, 128, 96, seg2d_steps=2, pretrain_steps=2, finetune_steps=2,
@@ -98,16 +106,30 @@ def _run(cmd: list[str], log) -> None:
     subprocess.run(cmd, check=True)
 
 
-def _rooms(b: Budget) -> tuple[list[str], list[str], list[str]]:
-    names = [f"synth_{i:03d}" for i in range(b.pretrain_rooms + b.finetune_rooms + b.test_rooms)]
-    p, f = b.pretrain_rooms, b.pretrain_rooms + b.finetune_rooms
-    return names[:p], names[p:f], names[f:]
+def _num_rooms(seed: int, b: Budget) -> int:
+    """Rooms to generate so that there are enough of each domain (the generator cycles the room types)."""
+    from viewseg.scenes.synth.generate import room_type_for
+
+    n, src, tgt = 0, 0, 0
+    while src < b.pretrain_rooms or tgt < b.finetune_rooms + b.test_rooms:
+        t = room_type_for(seed, n)
+        src, tgt, n = src + (t in SOURCE_TYPES), tgt + (t in TARGET_TYPES), n + 1
+    return n
+
+
+def _rooms(out: Path, b: Budget) -> tuple[list[str], list[str], list[str]]:
+    """(pre-training, fine-tuning, test) room names, from the generator's index ``scenes/scenes.json``."""
+    records = json.loads((out / "scenes" / "scenes.json").read_text())["scenes"]
+    src = [r["name"] for r in records if r["room_type"] in SOURCE_TYPES][:b.pretrain_rooms]
+    tgt = [r["name"] for r in records if r["room_type"] in TARGET_TYPES]
+    return src, tgt[:b.finetune_rooms], tgt[b.finetune_rooms:b.finetune_rooms + b.test_rooms]
 
 
 def prepare_data(out: Path, seed: int, b: Budget, log) -> None:
     """Rooms from the seed, rendered with the default trajectory and pair selection (both resumable)."""
-    n = b.pretrain_rooms + b.finetune_rooms + b.test_rooms
-    if not all((out / "scenes" / f"synth_{i:03d}").is_dir() for i in range(n)):
+    n = _num_rooms(seed, b)
+    if not (out / "scenes" / "scenes.json").is_file() or not all(
+            (out / "scenes" / f"synth_{i:03d}").is_dir() for i in range(n)):
         _run([_bin("viewseg-synth"), "--out", str(out / "scenes"), "--num-scenes", str(n), "--seed", str(seed),
               "--quiet"], log)
     _run([_bin("viewseg-render"), str(out / "scenes"), "--out", str(out / "dataset"), "--width", str(b.render_width),
@@ -118,7 +140,7 @@ def train_all(out: Path, b: Budget, preset: str, log) -> dict[str, Path]:
     """The 2D network, then ViewSeg pre-trained (encoder from the 2D network) and fine-tuned twice."""
     from viewseg.train.config import preset as get_preset
 
-    pre, ft, _ = _rooms(b)
+    pre, ft, _ = _rooms(out, b)
     data, runs = str(out / "dataset"), out / "runs"
     common = ["--no-progress", "--resume"]
     p = get_preset(preset)  # the 2D network gets the ViewSeg encoder's architecture and training resolution
@@ -149,8 +171,8 @@ class Evaluator:
         from viewseg.eval.evaluate import eval_dataset
 
         b = self.b
-        ds = eval_dataset(self.out / "dataset", run_cfg, scenes=_rooms(b)[2], size=(b.eval_width, b.eval_height),
-                          max_sources=max_sources)
+        ds = eval_dataset(self.out / "dataset", run_cfg, scenes=_rooms(self.out, b)[2],
+                          size=(b.eval_width, b.eval_height), max_sources=max_sources)
         count: dict[int, int] = {}
         keep = []
         for item in ds.items:  # (scene index, target, sources), scene by scene
@@ -228,7 +250,7 @@ def run_ablations(ev: Evaluator, preset: str, num_resamples: int, seed: int) -> 
     from viewseg.labelmaps import get_label_set
 
     b, out = ev.b, ev.out
-    pre = _rooms(b)[0]
+    pre = _rooms(out, b)[0]
     rows = {}
     for name, sets, init in ABLATIONS:
         slug = "ablation-" + "".join(c if c.isalnum() else "-" for c in name).strip("-")
@@ -340,7 +362,8 @@ def main(argv: list[str] | None = None) -> int:
     found = findings(results, args.resamples, args.seed)
     wall = (time.perf_counter() - t0) / 60
     settings = {"seed": args.seed, "budget": args.budget, **asdict(b), "preset": args.preset,
-                "test_rooms": _rooms(b)[2], "label_set": results["finetuned"].label_set,
+                "test_rooms": _rooms(out, b)[2], "pretrain_rooms": _rooms(out, b)[0],
+                "finetune_rooms": _rooms(out, b)[1], "label_set": results["finetuned"].label_set,
                 "wall_time_min": wall, "machine": f"{os.uname().nodename} ({os.cpu_count()} cores)",
                 "command": " ".join(["python benchmarks/quality.py", *(argv if argv is not None else sys.argv[1:])])}
     write_outputs(out, results, found, settings, b)

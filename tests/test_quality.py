@@ -23,7 +23,10 @@ def test_quality_benchmark_smoke(tmp_path, capsys):
     assert quality.main(["--seed", "3", "--out", str(out), "--budget", "smoke", "--preset", "cpu-tiny",
                          "--resamples", "50"]) == 0
     doc = json.loads((out / "results.json").read_text())
-    assert doc["settings"]["seed"] == 3 and doc["settings"]["test_rooms"] == ["synth_002"]
+    # seed 3 cycles the room types from kitchen: rooms 0-2 are the target domain's, room 3 a bedroom
+    settings = doc["settings"]
+    assert settings["seed"] == 3 and settings["test_rooms"] == ["synth_001"]
+    assert settings["finetune_rooms"] == ["synth_000"] and settings["pretrain_rooms"] == ["synth_003"]
     rows = doc["rows"]
     for name in ("pretrained", "finetuned", "finetuned-1view", "cloudseg", "oracle", "noise10@10", "finetuned@10"):
         assert rows[name]["num_pairs"] == 3, name
