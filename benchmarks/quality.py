@@ -56,7 +56,7 @@ TARGET_TYPES = ("kitchen", "dining_room", "bathroom")
 #: overrides, whether the encoder starts from the 2D network).
 ABLATIONS = (
     ("preset", [], True),
-    ("no encoder init", ["model.freeze_encoder_bn=false"], False),
+    ("no encoder init (BN not frozen)", ["model.freeze_encoder_bn=false"], False),
     ("batch norm not frozen", ["model.freeze_encoder_bn=false"], True),
     ("relu density", ["model.density_activation=relu"], True),
     ("constant lr", ["optim.warmup_steps=0", "optim.lr_schedule=constant"], True),
@@ -136,17 +136,26 @@ def prepare_data(out: Path, seed: int, b: Budget, log) -> None:
           "--height", str(b.render_height), "--views", str(b.views), "--workers", "2"], log)
 
 
-def train_all(out: Path, b: Budget, preset: str, log) -> dict[str, Path]:
-    """The 2D network, then ViewSeg pre-trained (encoder from the 2D network) and fine-tuned twice."""
+def train_seg2d(out: Path, b: Budget, preset: str, log) -> Path:
+    """The 2D network (baselines, and the initialisation of ViewSeg's encoder) on the pre-training and fine-tuning
+    rooms, with the ViewSeg encoder's architecture and training resolution."""
     from viewseg.train.config import preset as get_preset
 
     pre, ft, _ = _rooms(out, b)
+    p = get_preset(preset)
+    run = out / "runs" / "seg2d"
+    _run([_bin("viewseg-train-2d"), "--data", str(out / "dataset"), "--scenes", *pre, *ft, "--out", str(run),
+          "--steps", str(b.seg2d_steps), "--backbone", p.model.backbone, "--width", str(p.data.width),
+          "--height", str(p.data.height), "--no-progress", "--resume"], log)
+    return run
+
+
+def train_all(out: Path, b: Budget, preset: str, log) -> dict[str, Path]:
+    """The 2D network, then ViewSeg pre-trained (encoder from the 2D network) and fine-tuned twice."""
+    pre, ft, _ = _rooms(out, b)
     data, runs = str(out / "dataset"), out / "runs"
     common = ["--no-progress", "--resume"]
-    p = get_preset(preset)  # the 2D network gets the ViewSeg encoder's architecture and training resolution
-    _run([_bin("viewseg-train-2d"), "--data", data, "--scenes", *pre, *ft, "--out", str(runs / "seg2d"),
-          "--steps", str(b.seg2d_steps), "--backbone", p.model.backbone, "--width", str(p.data.width),
-          "--height", str(p.data.height), *common], log)
+    train_seg2d(out, b, preset, log)
     train = [_bin("viewseg-train"), "--data", data, "--preset", preset, *common]
     _run([*train, "--scenes", *pre, "--out", str(runs / "pretrain"), "--steps", str(b.pretrain_steps),
           "--init-encoder-from", str(runs / "seg2d")], log)
@@ -346,6 +355,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ablations", action="store_true",
                     help="afterwards, one pre-training run per lever of the preset (ABLATIONS, ablation_steps "
                          "each) compared with the preset's own: ablations.md")
+    ap.add_argument("--ablations-only", action="store_true",
+                    help="only the data, the 2D network and the --ablations runs (skips the benchmark's own "
+                         "pre-training, fine-tuning and table)")
     args = ap.parse_args(argv)
     out = args.out or Path("outputs") / "quality" / f"seed{args.seed}"
     out.mkdir(parents=True, exist_ok=True)
@@ -353,6 +365,8 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     log = lambda m: print(f"[quality {time.perf_counter() - t0:7.0f} s] {m}", flush=True)  # noqa: E731
     prepare_data(out, args.seed, b, log)
+    if args.ablations_only:
+        return _ablations(Evaluator(out, b, {"seg2d": train_seg2d(out, b, args.preset, log)}, log), args, t0)
     runs = train_all(out, b, args.preset, log)
     ev = Evaluator(out, b, runs, log)
     results = evaluate_all(ev)
@@ -369,13 +383,18 @@ def main(argv: list[str] | None = None) -> int:
     write_outputs(out, results, found, settings, b)
     print((out / "results.md").read_text())
     print(f"quality: {wall:.1f} min wall time; results in {out}")
-    if args.ablations:
-        from viewseg.core.io import write_text
+    return _ablations(ev, args, t0) if args.ablations else 0
 
-        text = run_ablations(ev, args.preset, args.resamples, args.seed)
-        text += f"\n{(time.perf_counter() - t0) / 60:.1f} min wall time in all (the benchmark included).\n"
-        write_text(out / "ablations.md", text)
-        print(text)
+
+def _ablations(ev: Evaluator, args, t0: float) -> int:
+    from viewseg.core.io import write_text
+
+    text = run_ablations(ev, args.preset, args.resamples, args.seed)
+    text += (f"\n{(time.perf_counter() - t0) / 60:.1f} min wall time in all "
+             f"({'data, 2D network and ablations' if args.ablations_only else 'the benchmark included'}), "
+             f"seed {args.seed}, {os.uname().nodename} ({os.cpu_count()} cores).\n")
+    write_text(ev.out / "ablations.md", text)
+    print(text)
     return 0
 
 

@@ -15,6 +15,7 @@ import contextlib
 import io
 import json
 import os
+import re
 import shutil
 import tempfile
 from pathlib import Path
@@ -56,6 +57,33 @@ def atomic_write(path: str | os.PathLike) -> Iterator[BinaryIO]:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+#: The names :func:`atomic_write` gives its temporary files: ``.NAME.XXXXXXXX.tmp`` (``tempfile.mkstemp``'s 8
+#: random characters). A kill between creating one and the rename leaves one behind.
+TEMP_NAME = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.tmp$")
+
+
+def is_temp_file(path: str | os.PathLike) -> bool:
+    """Whether ``path``'s name is one of :func:`atomic_write`'s temporary files (never an output)."""
+    return bool(TEMP_NAME.match(Path(path).name))
+
+
+def remove_stale_temp_files(folder: str | os.PathLike, recursive: bool = True) -> list[Path]:
+    """Delete the temporary files an interrupted writer left in ``folder`` (and its sub-folders); returns them.
+
+    Call it when a job that owns ``folder`` starts or resumes (one writer per folder): any temporary file there
+    then belongs to a killed earlier run. Files of other names are never touched.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    found = [p for p in (folder.rglob(".*.tmp") if recursive else folder.glob(".*.tmp"))
+             if p.is_file() and is_temp_file(p)]
+    for p in found:
+        with contextlib.suppress(FileNotFoundError):
+            p.unlink()
+    return found
 
 
 def write_bytes(path: str | os.PathLike, data: bytes) -> None:

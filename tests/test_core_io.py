@@ -218,3 +218,28 @@ def test_vertex_ply_for_point_clouds(tmp_path):
     assert data.comments == ["a cloud"] and data["vertex"]["class"].tolist() == [4, 5, 6]
     with pytest.raises(ValueError, match="structured"):
         write_vertex_ply(tmp_path / "d.ply", np.zeros((3, 3), np.float32))
+
+
+def test_remove_stale_temp_files(tmp_path):
+    from viewseg.core.io import atomic_write, is_temp_file, remove_stale_temp_files
+
+    (tmp_path / "sub").mkdir()
+    keep = [tmp_path / "a.png", tmp_path / ".hidden", tmp_path / "sub" / "b.tmp", tmp_path / ".x.tmp"]
+    for p in keep:
+        p.write_bytes(b"k")
+    stale = [tmp_path / ".a.png.k3j_x9Qa.tmp", tmp_path / "sub" / ".000001.npy.AbCdEfGh.tmp"]
+    for p in stale:
+        p.write_bytes(b"partial")
+    # a real temp name, as atomic_write makes it, matches the pattern
+    try:
+        with atomic_write(tmp_path / "c.json") as f:
+            f.write(b"{}")
+            live = [p for p in tmp_path.iterdir() if p.name.startswith(".c.json.")]
+            assert len(live) == 1 and is_temp_file(live[0])
+            raise KeyboardInterrupt
+    except KeyboardInterrupt:
+        pass
+    assert sorted(remove_stale_temp_files(tmp_path)) == sorted(stale)
+    assert all(p.exists() for p in keep) and not any(p.exists() for p in stale)
+    assert remove_stale_temp_files(tmp_path / "missing") == []
+    assert remove_stale_temp_files(tmp_path, recursive=False) == []

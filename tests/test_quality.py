@@ -47,3 +47,16 @@ def test_quality_benchmark_smoke(tmp_path, capsys):
     abl = (out / "ablations.md").read_text()
     assert "| preset |" in abl and "| relu density |" in abl
     assert "relu" in (out / "runs" / "ablation-relu-density" / "config.yaml").read_text()
+
+
+def test_quality_ablations_only(tmp_path, monkeypatch):
+    quality = load_quality()
+    monkeypatch.setattr(quality, "ABLATIONS", (quality.ABLATIONS[0],
+                                               ("constant lr", ["optim.lr_schedule=constant"], True)))
+    out = tmp_path / "a"
+    assert quality.main(["--seed", "3", "--out", str(out), "--budget", "smoke", "--preset", "cpu-tiny",
+                         "--resamples", "20", "--ablations-only"]) == 0
+    assert not (out / "results.json").exists() and not (out / "runs" / "pretrain").exists()
+    abl = (out / "ablations.md").read_text()
+    assert "| constant lr |" in abl and "data, 2D network and ablations" in abl
+    assert "constant" in (out / "runs" / "ablation-constant-lr" / "config.yaml").read_text()
