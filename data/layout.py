@@ -73,9 +73,12 @@ def read_json(path: Path, what: str) -> dict:
     if not path.is_file():
         raise DatasetFolderError(f"{path.parent}: no {path.name} ({what}); render the scene with viewseg-render")
     try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise DatasetFolderError(f"{path}: unreadable JSON ({e})") from e
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise DatasetFolderError(f"{path}: unreadable JSON ({e})") from None
+    if not isinstance(doc, dict):
+        raise DatasetFolderError(f"{path}: expected a JSON object at the top level, got {type(doc).__name__}")
+    return doc
 
 
 # ---------------------------------------------------------------------------------------------- cameras.json
@@ -94,13 +97,54 @@ def cameras_json(intr: Intrinsics, c2w_opencv: np.ndarray) -> dict:
 
 
 def read_cameras(path: Path) -> tuple[Intrinsics, np.ndarray]:
-    """Inverse of :func:`cameras_json`: the intrinsics and (N, 4, 4) float64 c2w_opencv, views in index order."""
+    """Inverse of :func:`cameras_json`: the intrinsics and (N, 4, 4) float64 c2w_opencv, views in index order.
+
+    Checked: ``intrinsics`` present and valid (:class:`Intrinsics` rejects non-positive or non-finite focal
+    lengths and a principal point outside the image), ``frames`` a list of ``{"index": int, "c2w_opencv":
+    4x4}`` with the indices 0..N-1, every pose finite with the bottom row (0, 0, 0, 1). DatasetFolderError
+    names the file and the problem.
+    """
     cams = read_json(path, "intrinsics and poses")
-    intr = Intrinsics.from_dict(cams["intrinsics"])
-    frames = sorted(cams["frames"], key=lambda f: int(f["index"]))
-    if [int(f["index"]) for f in frames] != list(range(len(frames))):
-        raise DatasetFolderError(f"{path}: frame indices are not 0..{len(frames) - 1}")
-    return intr, np.asarray([f["c2w_opencv"] for f in frames], dtype=np.float64).reshape(-1, 4, 4)
+
+    def bad(problem: str) -> DatasetFolderError:
+        return DatasetFolderError(f"{path}: {problem}")
+
+    if not isinstance(cams.get("intrinsics"), dict):
+        raise bad("no 'intrinsics' object (width, height, fx, fy, cx, cy)" if "intrinsics" not in cams
+                  else f"'intrinsics' must be an object, got {type(cams['intrinsics']).__name__}")
+    try:
+        intr = Intrinsics.from_dict(cams["intrinsics"])
+    except KeyError as e:
+        raise bad(f"intrinsics: missing field {e.args[0]!r}") from None
+    except (TypeError, ValueError) as e:
+        raise bad(f"intrinsics: {e}") from None
+    frames = cams.get("frames")
+    if not isinstance(frames, list) or not frames:
+        raise bad("no 'frames' list (one entry per view)" if frames is None else "'frames' must be a non-empty list")
+    poses = {}
+    for k, f in enumerate(frames):
+        if not isinstance(f, dict) or "index" not in f or "c2w_opencv" not in f:
+            raise bad(f"frames[{k}]: expected an object with 'index' and 'c2w_opencv'")
+        index = f["index"]
+        if not isinstance(index, int) or isinstance(index, bool):
+            raise bad(f"frames[{k}].index: expected an integer, got {index!r}")
+        if index in poses:
+            raise bad(f"frames[{k}].index: view {index} appears twice")
+        try:
+            c2w = np.asarray(f["c2w_opencv"], dtype=np.float64)
+        except (TypeError, ValueError):
+            c2w = None
+        if c2w is None or c2w.shape != (4, 4):
+            raise bad(f"frames[{k}].c2w_opencv: expected a 4x4 matrix of numbers (view {index})")
+        if not np.isfinite(c2w).all():
+            raise bad(f"frames[{k}].c2w_opencv: {int((~np.isfinite(c2w)).sum())} NaN/inf entries (view {index})")
+        if not np.allclose(c2w[3], (0.0, 0.0, 0.0, 1.0), atol=1e-6):
+            raise bad(f"frames[{k}].c2w_opencv: bottom row is {c2w[3].tolist()}, not [0, 0, 0, 1] (view {index})")
+        poses[index] = c2w
+    if sorted(poses) != list(range(len(poses))):
+        got = sorted(poses)
+        raise bad(f"frame indices are not 0..{len(poses) - 1} (got {got[:8]}{' ...' if len(got) > 8 else ''})")
+    return intr, np.stack([poses[i] for i in range(len(poses))])  # (N, 4, 4)
 
 
 def transforms_json(intr: Intrinsics, c2w_opencv: np.ndarray, depth_scale: float) -> dict:

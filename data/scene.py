@@ -19,6 +19,7 @@ from viewseg.core.camera import Intrinsics
 from viewseg.data import images, layout
 from viewseg.data.layout import DatasetFolderError
 from viewseg.labelmaps import LabelSet, classes_from_instances, instance_to_class_table
+from viewseg.scenes.errors import SceneFormatError
 from viewseg.scenes.replica_io import read_semantic_info
 from viewseg.trajectories.pairs import Pair
 
@@ -90,14 +91,20 @@ class DatasetScene:
 
 
 def load_scene(folder: Path, label_set: LabelSet) -> DatasetScene:
-    """Read a complete scene folder; DatasetFolderError naming the folder or file for anything unusable."""
+    """Read a complete scene folder; DatasetFolderError naming the folder or file for anything unusable.
+
+    Only the JSON documents are read here; the view images are read (and checked) by :meth:`DatasetScene.load_view`,
+    which raises :class:`viewseg.data.images.ImageFileError` naming the image."""
     manifest = layout.read_manifest(folder)
     pairs = layout.read_pairs(folder / layout.PAIRS)
     intr, c2w = layout.read_cameras(folder / layout.CAMERAS)
     info_path = folder / layout.INFO_SEMANTIC
     if not info_path.is_file():
         raise DatasetFolderError(f"{folder}: no {layout.INFO_SEMANTIC} (needed to map instance/ to the label set)")
-    table = instance_to_class_table(read_semantic_info(info_path), label_set)
+    try:
+        table = instance_to_class_table(read_semantic_info(info_path), label_set)
+    except SceneFormatError as e:
+        raise DatasetFolderError(str(e)) from None
     n = len(c2w)
     for p in pairs:
         if not all(0 <= i < n for i in (p.target, *p.sources)):
