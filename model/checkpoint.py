@@ -11,12 +11,18 @@ and whose safetensors metadata holds one JSON document under ``"viewseg"``: form
 resolved ``config`` (as config.yaml), the optimizer's ``param_groups`` and non-tensor state, the GradScaler
 state, the data sampler's state (``epoch``, ``batch_in_epoch``) and, per rank, numpy's and Python's ``random``
 states. Reading uses only ``safetensors`` and ``json``: nothing is unpickled. Files are written atomically
-(temporary file + ``os.replace``), so a crash leaves the previous checkpoint intact.
+(temporary file + ``os.replace``), so a crash leaves the previous checkpoint intact (and at most a stale
+``.last.ckpt.XXXXXXXX.tmp``, which the trainer removes when a run starts or resumes).
+
+:func:`load_checkpoint` checks what it reads (for ``--resume``, ``--init-from``, ``--init-encoder-from`` and every
+evaluation): the metadata's fields and types, and that every floating-point tensor is finite; a
+:class:`CheckpointError` names the file and the field or tensor.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import random
 from dataclasses import dataclass
 from pathlib import Path
@@ -145,8 +151,83 @@ def resolve_checkpoint(path: str | Path) -> Path:
     raise CheckpointError(f"{p}: no checkpoint (neither a file nor a folder holding {LAST} or checkpoints/{LAST})")
 
 
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _check_metadata(path: Path, meta: dict, tensors: dict[str, torch.Tensor]) -> None:
+    """The ``"viewseg"`` metadata has the fields and types :func:`save_checkpoint` writes; CheckpointError naming
+    the file and the field otherwise."""
+
+    def bad(field: str, problem: str) -> CheckpointError:
+        return CheckpointError(f"{path}: metadata field {field!r} {problem}")
+
+    def need(field: str, value, ok: bool, what: str) -> None:
+        if not ok:
+            raise bad(field, f"must be {what}, got {json.dumps(value)[:80]}")
+
+    for key in ("step", "config", "sampler", "scaler", "optimizer", "rng"):
+        if key not in meta:
+            raise bad(key, "is missing")
+    need("step", meta["step"], _is_int(meta["step"]) and meta["step"] >= 0, "a non-negative integer")
+    need("config", meta["config"], isinstance(meta["config"], dict), "an object (the run's config)")
+    for part in ("model", "data", "optim"):
+        if part in meta["config"]:
+            need(f"config.{part}", meta["config"][part], isinstance(meta["config"][part], dict), "an object")
+    sampler = meta["sampler"]
+    need("sampler", sampler, isinstance(sampler, dict), "an object")
+    for key, value in sampler.items():
+        need(f"sampler.{key}", value, _is_int(value) and value >= 0, "a non-negative integer")
+    need("scaler", meta["scaler"], meta["scaler"] is None or isinstance(meta["scaler"], dict), "null or an object")
+    om = meta["optimizer"]
+    if om is not None:
+        need("optimizer", om, isinstance(om, dict), "null or an object")
+        need("optimizer.param_groups", om.get("param_groups"), isinstance(om.get("param_groups"), list)
+             and all(isinstance(g, dict) for g in om["param_groups"]), "a list of objects")
+        need("optimizer.scalars", om.get("scalars"), isinstance(om.get("scalars"), dict)
+             and all(isinstance(v, dict) for v in om["scalars"].values()), "an object of objects")
+        need("optimizer.params", om.get("params"), isinstance(om.get("params"), list)
+             and all(_is_int(i) and i >= 0 for i in om["params"]), "a list of non-negative integers")
+        for g, group in enumerate(om["param_groups"]):
+            for key in ("lr", "eps", "weight_decay"):
+                if key in group:
+                    v = group[key]
+                    need(f"optimizer.param_groups[{g}].{key}", v, isinstance(v, (int, float))
+                         and not isinstance(v, bool) and math.isfinite(v) and v >= 0, "a finite number >= 0")
+        names = [k for k in tensors if k.startswith("optim/")]
+        for k in names:
+            pid = k.split("/")[1]
+            if not pid.isdigit() or int(pid) not in om["params"]:
+                raise CheckpointError(f"{path}: tensor {k!r} belongs to no parameter of metadata field "
+                                      f"'optimizer.params'")
+    rng = meta["rng"]
+    need("rng", rng, isinstance(rng, list) and all(isinstance(r, dict) for r in rng),
+         "a list of objects (one per process)")
+    for rank, rj in enumerate(rng):
+        for key in ("numpy", "python"):
+            need(f"rng[{rank}].{key}", rj.get(key), isinstance(rj.get(key), dict), "an object")
+        if f"rng/{rank}/torch_cpu" not in tensors:
+            raise CheckpointError(f"{path}: no tensor 'rng/{rank}/torch_cpu' for process {rank} of metadata field 'rng'")
+
+
+def _check_finite(path: Path, tensors: dict[str, torch.Tensor]) -> None:
+    """Every floating-point tensor finite; CheckpointError naming the first one with NaN/inf values."""
+    for name, t in tensors.items():
+        if t.is_floating_point() and not bool(torch.isfinite(t).all()):
+            n = int((~torch.isfinite(t)).sum())
+            shown = name[len("model/"):] if name.startswith("model/") else name
+            what = "model weights" if name.startswith("model/") else "optimizer state"
+            raise CheckpointError(f"{path}: tensor {shown!r} has {n} NaN/inf values (of {t.numel()}, {what}); "
+                                  f"the run that wrote it diverged or the file is damaged")
+
+
 def load_checkpoint(path: str | Path) -> Checkpoint:
-    """Read a checkpoint written by :func:`save_checkpoint` (safetensors + JSON only, no pickle)."""
+    """Read a checkpoint written by :func:`save_checkpoint` (safetensors + JSON only, no pickle).
+
+    Checked on load, CheckpointError naming the file and the problem: readable safetensors, the format and
+    version, the metadata's fields and types (``step`` a non-negative integer, ...), and every floating-point
+    tensor finite (the error names the tensor).
+    """
     path = resolve_checkpoint(path)
     try:
         with safetensors.safe_open(str(path), framework="pt") as f:
@@ -158,7 +239,9 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
                                       f"{CHECKPOINT_VERSION}")
             tensors = {k: f.get_tensor(k) for k in f.keys()}
     except (safetensors.SafetensorError, OSError, json.JSONDecodeError) as e:
-        raise CheckpointError(f"{path}: unreadable checkpoint ({e})") from e
+        raise CheckpointError(f"{path}: unreadable checkpoint ({e})") from None
+    _check_metadata(path, meta, tensors)
+    _check_finite(path, tensors)
     model = {k[len("model/"):]: v for k, v in tensors.items() if k.startswith("model/")}
     optimizer = None
     if meta["optimizer"] is not None:
@@ -174,8 +257,7 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
     for rank, rj in enumerate(meta["rng"]):
         prefix = f"rng/{rank}/"
         rng[rank] = ({k[len(prefix):]: v for k, v in tensors.items() if k.startswith(prefix)}, rj)
-    return Checkpoint(path, int(meta["step"]), meta["config"], model, optimizer, meta["scaler"],
-                      meta["sampler"], rng)
+    return Checkpoint(path, meta["step"], meta["config"], model, optimizer, meta["scaler"], meta["sampler"], rng)
 
 
 # ---------------------------------------------------------------------------------------------- fine-tuning
