@@ -8,6 +8,9 @@ ImageNet mean/std happens here.
 from __future__ import annotations
 
 import os
+import pickle
+import re
+import warnings
 from pathlib import Path
 
 import torch
@@ -78,35 +81,71 @@ class SegmentationEncoder(nn.Module):
         return self.decoder(self.encoder(x))  # smp >= 0.5: decoder takes the encoder's list of features
 
 
+class WeightsFileError(ValueError):
+    """A local encoder weights file (``encoder_weights=FILE``) that is missing, unreadable, refused (a pickle that
+    would run code), not a state dict of finite tensors, or not of the backbone; the message names the file."""
+
+
+def _read_state_dict(path: Path) -> dict:
+    """The tensors of a ``.safetensors`` file or a ``torch.save`` file, read without running code from the file
+    (``torch.load(weights_only=True)``: tensors and plain containers only)."""
+    if path.suffix == ".safetensors":
+        from safetensors import SafetensorError
+        from safetensors.torch import load_file
+
+        try:
+            return load_file(str(path), device="cpu")
+        except (SafetensorError, OSError) as err:
+            raise WeightsFileError(f"{path}: not a readable safetensors file ({err})") from None
+    try:
+        with warnings.catch_warnings():  # torch warns about pickle protocols of files it then refuses
+            warnings.simplefilter("ignore")
+            return torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as err:
+        called = re.search(r"GLOBAL (\S+)", str(err))
+        rule = "weights are read as tensors only, nothing in the file is run"
+        if called:
+            raise WeightsFileError(
+                f"{path}: refused: the file is a pickle that calls {called.group(1)} when loaded ({rule}); save a "
+                f"state dict of tensors (torch.save(model.state_dict(), FILE) or safetensors)") from None
+        raise WeightsFileError(f"{path}: not a torch.save state dict of tensors: its pickle data is unreadable or "
+                               f"holds other objects ({rule})") from None
+    except Exception as err:  # noqa: BLE001 - torch.load's errors on a damaged file are of many types
+        first = str(err).strip().splitlines()[0][:160] if str(err).strip() else ""
+        raise WeightsFileError(f"{path}: not a readable torch.save or safetensors weights file "
+                               f"({type(err).__name__}{': ' + first if first else ''})") from None
+
+
 def load_backbone_weights(encoder: nn.Module, path: str | os.PathLike, backbone: str) -> None:
     """Load a local ResNet state dict into an smp ResNet encoder (strict: every backbone tensor must be present).
 
     Accepts torchvision ``resnetXX().state_dict()`` files (``fc.*`` is ignored), smp encoder state dicts, and full
-    smp model state dicts (``encoder.`` prefix stripped; other prefixes ignored); ``.safetensors`` or ``torch.save``.
+    smp model state dicts (``encoder.`` prefix stripped; other prefixes ignored); ``.safetensors`` or ``torch.save``
+    (read with ``weights_only=True``: a file whose pickle would run code is refused). :class:`WeightsFileError`
+    names the file and the problem (missing, unreadable, refused, NaN/inf values, not of ``backbone``).
     """
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(
-            f"encoder_weights={str(path)!r} is neither None, 'imagenet' nor an existing file "
-            f"(expected a {backbone} state dict)"
+        raise WeightsFileError(
+            f"{path}: encoder_weights is neither null, 'imagenet' nor an existing file (expected a {backbone} "
+            f"state dict)"
         )
-    if path.suffix == ".safetensors":
-        from safetensors.torch import load_file
-
-        state = load_file(str(path), device="cpu")
-    else:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    if not isinstance(state, dict):
-        raise ValueError(f"{path}: expected a state dict (a dict of tensors), got {type(state).__name__}")
+    state = _read_state_dict(path)
+    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise WeightsFileError(f"{path}: expected a state dict (a dict of tensors), got {type(state).__name__}")
     if any(k.startswith("encoder.") for k in state):  # a whole smp model: keep its encoder
         state = {k[len("encoder.") :]: v for k, v in state.items() if k.startswith("encoder.")}
     state = {k: v for k, v in state.items() if not k.startswith("fc.")}
+    for name, t in state.items():
+        if t.is_floating_point() and not bool(torch.isfinite(t).all()):
+            raise WeightsFileError(f"{path}: tensor {name!r} has {int((~torch.isfinite(t)).sum())} NaN/inf values")
     try:
         result = nn.Module.load_state_dict(encoder, state, strict=False)
     except RuntimeError as err:  # shape mismatch, e.g. a resnet50 file for a resnet18 backbone
-        raise ValueError(f"{path}: tensors do not fit backbone {backbone!r}: {err}") from err
+        lines = [ln.strip() for ln in str(err).splitlines() if "size mismatch" in ln] or [str(err).splitlines()[0]]
+        raise WeightsFileError(f"{path}: tensors do not fit backbone {backbone!r}: {lines[0]}") from None
     if result.missing_keys or result.unexpected_keys:
-        raise ValueError(
+        raise WeightsFileError(
             f"{path}: not a {backbone} state dict: {len(result.missing_keys)} missing keys "
             f"(e.g. {result.missing_keys[:3]}), {len(result.unexpected_keys)} unexpected keys "
             f"(e.g. {result.unexpected_keys[:3]})"

@@ -27,6 +27,7 @@ from viewseg.model import (
     volume_render,
 )
 from viewseg.core.camera import Intrinsics, look_at_opencv, project_points
+from viewseg.model.encoder import WeightsFileError
 from viewseg.model.inference import EXACT
 from viewseg.model.projection import gather_bags
 from viewseg.core.camera_torch import rays_for_pixels, world_to_camera
@@ -446,7 +447,7 @@ def test_encoder_weights_load_from_a_local_file(tmp_path, fmt):
     torch.testing.assert_close(model.encoder.encoder.layer3[1].bn2.running_var, state["layer3.1.bn2.running_var"])
     with pytest.raises(ValueError, match="resnet34"):
         ViewSeg(tiny_config(backbone="resnet34", encoder_weights=str(path)))
-    with pytest.raises(FileNotFoundError, match="resnet18"):
+    with pytest.raises(WeightsFileError, match="resnet18"):
         ViewSeg(tiny_config(encoder_weights=str(tmp_path / "missing.pt")))
 
 
