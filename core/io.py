@@ -86,6 +86,21 @@ def remove_stale_temp_files(folder: str | os.PathLike, recursive: bool = True) -
     return found
 
 
+def output_folder_problem(folder: str | os.PathLike) -> str | None:
+    """Why files cannot be written in ``folder`` (created when missing), or None: ``folder`` or a parent of it is
+    an existing non-folder, or the nearest existing folder is not writable. The text follows ``"<folder>: "``."""
+    folder = Path(folder)
+    for p in (folder, *folder.parents):
+        if not p.exists():
+            continue
+        if not p.is_dir():
+            return "exists and is not a folder" if p == folder else f"{p} exists and is not a folder"
+        if not os.access(p, os.W_OK | os.X_OK):
+            return f"{'it' if p == folder else p} is not writable"
+        return None
+    return None
+
+
 def write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """``data`` -> ``path``, atomically."""
     with atomic_write(path) as f:

@@ -8,14 +8,21 @@ uninterrupted one.
   state = epoch and batch within it.
 * :class:`ViewBatches` (``trains_on = "views"``): the views of step ``s`` drawn with
   ``numpy.random.default_rng([seed, s])`` (with replacement only when a batch is larger than the dataset); no state.
+
+A bad dataset file met while loading a batch raises its own error (:class:`viewseg.data.images.ImageFileError`,
+:class:`viewseg.data.layout.DatasetFolderError`, naming the file) in the training process, also when the batch was
+loaded by a DataLoader worker (which would otherwise turn it into a RuntimeError holding the worker's traceback).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, DistributedSampler
+from torch.utils.data import DataLoader, Dataset, DistributedSampler
 
+from viewseg.data.images import ImageFileError
 from viewseg.data.layout import DatasetFolderError
 from viewseg.data.pairs import PairDataset, collate_pairs
 from viewseg.data.views import ViewDataset
@@ -38,6 +45,36 @@ class ResumableSampler(DistributedSampler):
     @property
     def batches_per_epoch(self) -> int:
         return super().__len__() // self.batch_size
+
+
+@dataclass
+class LoadFailure:
+    """What a (worker's) item or batch is when reading it failed on a bad dataset file: the error, raised again by
+    the training process (:meth:`PairBatches.next`)."""
+
+    error: Exception
+
+
+class _Guarded(Dataset):
+    """The dataset's items, or a :class:`LoadFailure` for an item whose files are bad."""
+
+    def __init__(self, dataset: Dataset):
+        self.dataset = dataset
+
+    def __len__(self) -> int:
+        return len(self.dataset)
+
+    def __getitem__(self, index: int):
+        try:
+            return self.dataset[index]
+        except (ImageFileError, DatasetFolderError) as e:
+            return LoadFailure(e)
+
+
+def _collate(items):
+    """:func:`collate_pairs`, or the first :class:`LoadFailure` among the items."""
+    failed = [it for it in items if isinstance(it, LoadFailure)]
+    return failed[0] if failed else collate_pairs(items)
 
 
 class PairBatches:
@@ -69,8 +106,8 @@ class PairBatches:
         self.dataset.set_epoch(epoch)
         self.sampler.set_epoch(epoch)
         self.sampler.start_batch = start
-        return iter(DataLoader(self.dataset, batch_size=self.batch_size, sampler=self.sampler,
-                               collate_fn=collate_pairs, num_workers=self.num_workers, drop_last=True,
+        return iter(DataLoader(_Guarded(self.dataset), batch_size=self.batch_size, sampler=self.sampler,
+                               collate_fn=_collate, num_workers=self.num_workers, drop_last=True,
                                pin_memory=self.pin_memory,
                                generator=torch.Generator()))  # own generator: the global RNG stays untouched
 
@@ -84,6 +121,8 @@ class PairBatches:
             self.epoch, self.batch_in_epoch = self.epoch + 1, 0
             self._it = self._loader(self.epoch, 0)
             batch = next(self._it)
+        if isinstance(batch, LoadFailure):
+            raise batch.error
         self.batch_in_epoch += 1
         return batch
 

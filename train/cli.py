@@ -16,6 +16,8 @@ import sys
 import textwrap
 from pathlib import Path
 
+import yaml
+
 from viewseg.core.config import (ConfigError, add_config_arguments, add_set_arguments, apply_overrides,
                                  config_from_args, config_keys, config_to_yaml, describe_config)
 
@@ -101,7 +103,10 @@ def resolve_config(args: argparse.Namespace, classes_follow_label_set: bool = Fa
     ``model.num_classes`` is the label set's unless ``--set model.num_classes`` is given."""
     saved = args.out / "config.yaml"
     if args.resume and saved.is_file():
-        cfg = run_config_from_yaml(saved.read_text())
+        try:
+            cfg = run_config_from_yaml(saved.read_text())
+        except (ConfigError, yaml.YAMLError, UnicodeDecodeError) as e:
+            raise ConfigError(f"{saved}: not a run config ({str(e).splitlines()[0] if str(e) else e!r})") from None
     else:
         cfg = preset(args.preset)
     if args.data is not None:
@@ -118,6 +123,9 @@ def resolve_config(args: argparse.Namespace, classes_follow_label_set: bool = Fa
 
 
 def main(argv: list[str] | None = None, prog: str = "viewseg-train") -> int:
+    """Exit status 0 on success, 2 for a usage error (bad option values, an unusable --out), 1 for bad data (a
+    dataset image, cameras.json or another file of the dataset, a checkpoint, an encoder weights file) or a
+    diverged run; errors are one line ``<prog>: <message>`` on stderr naming the file and the problem."""
     args = build_parser(prog).parse_args(argv)
     if args.help_config:
         print(describe_config(preset(args.preset)))
@@ -130,8 +138,10 @@ def main(argv: list[str] | None = None, prog: str = "viewseg-train") -> int:
     if args.print_config:
         print(config_to_yaml(cfg), end="")
         return 0
-    from viewseg.model.checkpoint import CheckpointError
+    from viewseg.core.io import FileFormatError
     from viewseg.data.layout import DatasetFolderError
+    from viewseg.model.checkpoint import CheckpointError
+    from viewseg.model.encoder import WeightsFileError
     from .trainer import RunFolderError, train
 
     from viewseg.model import resolve_device, tune_cpu_allocator
@@ -141,9 +151,12 @@ def main(argv: list[str] | None = None, prog: str = "viewseg-train") -> int:
 
     try:
         result = train(cfg, resume=args.resume, init_from=args.init_from, progress=not args.no_progress)
-    except (ConfigError, DatasetFolderError, CheckpointError, RunFolderError) as e:
+    except (ConfigError, RunFolderError) as e:  # the command line asks for something unusable
         print(f"{prog}: {e}", file=sys.stderr)
         return 2
+    except (DatasetFolderError, FileFormatError, CheckpointError, WeightsFileError, FloatingPointError) as e:
+        print(f"{prog}: {e}", file=sys.stderr)  # bad data: dataset files, checkpoints, weights; a diverged run
+        return 1
     print(f"{prog}: done at step {result.step}; run folder {result.run_dir}")
     return 0
 

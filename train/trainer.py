@@ -24,6 +24,15 @@ Run folder (``TrainConfig.out_dir``)::
     metrics.jsonl      one JSON object per logged step: step, (epoch), loss terms, lr, s_per_step, (rays_per_s)
     previews/          step_XXXXXX.png: true (top) vs predicted (bottom) RGB | semantics | depth of one pair
                        (methods trained on pairs)
+
+Failures and interruptions: nothing is written to the run folder before the inputs are checked (the run folder
+itself, the checkpoints of ``--resume`` / ``--init-from`` / ``init_encoder_from``, the encoder weights file, the
+dataset's JSON documents and the images of the first batch), so a run refused for bad input leaves the folder as
+it was. Every file is written atomically except metrics.jsonl (appended) and the TensorBoard events. A run
+killed at any moment, even in the middle of writing a checkpoint, is continued by ``resume`` from the last
+complete checkpoint and ends bit-identical to an uninterrupted run; on start and resume the trainer deletes the
+temporary files (``.NAME.XXXXXXXX.tmp``) a killed run left anywhere in the run folder, and drops the metrics
+records after the checkpoint's step (and a last line cut short).
 """
 
 from __future__ import annotations
@@ -43,7 +52,7 @@ import torch
 import torch.distributed as dist
 
 from viewseg.core.config import config_to_yaml
-from viewseg.core.io import atomic_write, copy_file
+from viewseg.core.io import atomic_write, copy_file, output_folder_problem, remove_stale_temp_files
 from viewseg.data import images
 from viewseg.data.pairs import PairSample
 from viewseg.labelmaps import colorize
@@ -202,10 +211,22 @@ def _mean_terms(terms: dict[str, float], info: DistInfo) -> dict[str, float]:
 
 
 def trim_metrics(path: Path, last_step: int) -> None:
-    """Drop records after ``last_step`` (logged by a run killed before its next checkpoint)."""
+    """Drop records after ``last_step`` (logged by a run killed before its next checkpoint), and a last line cut
+    short by a kill; a malformed line elsewhere is an error naming the file and the line."""
     if not path.exists():
         return
-    keep = [ln for ln in path.read_text().splitlines() if ln.strip() and json.loads(ln)["step"] <= last_step]
+    lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
+    keep = []
+    for n, ln in enumerate(lines):
+        try:
+            rec = json.loads(ln)
+            step = rec["step"]
+        except (json.JSONDecodeError, KeyError, TypeError):
+            if n == len(lines) - 1:
+                break  # written when the process was killed
+            raise RunFolderError(f"{path}: line {n + 1} is not a metrics record") from None
+        if step <= last_step:
+            keep.append(ln)
     with atomic_write(path) as f:
         f.write("".join(ln + "\n" for ln in keep).encode())
 
@@ -224,6 +245,9 @@ def train(cfg: TrainConfig, resume: bool = False, init_from: str | Path | None =
     run_dir = Path(cfg.out_dir)
     if not cfg.out_dir:
         raise RunFolderError("no run folder: set out_dir (--out)")
+    problem = output_folder_problem(run_dir)
+    if problem:
+        raise RunFolderError(f"{run_dir}: cannot be the run folder (--out): {problem}")
     info = setup_distributed(use_cuda=torch.cuda.is_available() and cfg.device != "cpu")
     threads = torch.get_num_threads()
     if cfg.cpu_threads:
@@ -301,8 +325,14 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
             net, device_ids=[device.index] if device.type == "cuda" else None,
             find_unused_parameters=getattr(cfg.model, "released_quirk", False))  # the quirk leaves blocks unused
 
+    # The first batch is read before anything is written: a bad dataset file leaves the run folder as it was.
+    pending = batches.next(step).to(device, non_blocking=True) if step < o.steps else None
     writer = metrics_file = None
     if info.is_main:
+        stale = remove_stale_temp_files(run_dir)  # temporary files of a killed earlier run (atomic writes)
+        if stale:
+            log(f"removed {len(stale)} temporary file(s) left by an interrupted run: "
+                f"{', '.join(str(q.relative_to(run_dir)) for q in stale[:4])}{' ...' if len(stale) > 4 else ''}")
         (run_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
         with atomic_write(run_dir / "config.yaml") as f:
             f.write(config_to_yaml(cfg).encode())
@@ -338,7 +368,8 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
     try:
         while step < o.steps:
             t0 = time.perf_counter()
-            batch = batches.next(step).to(device, non_blocking=True)
+            batch = pending if pending is not None else batches.next(step).to(device, non_blocking=True)
+            pending = None
             if noise is not None:
                 batch = noisy_sources(batch, noise, step, info.rank)
             optimizer.zero_grad(set_to_none=True)
@@ -348,7 +379,8 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
                 terms = net(batch)
             if not math.isfinite(terms.as_dict()["total"]):
                 where = f" (pair {batch.scene} target {batch.target})" if isinstance(batch, PairSample) else ""
-                raise FloatingPointError(f"step {step + 1}: loss is {terms.as_dict()}{where}; lower optim.lr?")
+                raise FloatingPointError(f"step {step + 1}: loss is {terms.as_dict()}{where}; the training diverged "
+                                         f"(weights loaded from checkpoints are checked to be finite): lower optim.lr?")
             scaler.scale(terms.total).backward()
             scaler.step(optimizer)
             scaler.update()
