@@ -31,17 +31,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Exit status 0 on success, 2 for a usage error (bad option values, an unusable --out), 1 for bad data (the
+    2D-network checkpoint, the dataset's files, a checkpoint that does not fit the dataset); one-line errors."""
     args = build_parser().parse_args(argv)
     from viewseg.eval.baselines import evaluate_baselines, write_baselines
     from viewseg.eval.evaluate import eval_dataset
     from viewseg.eval.metrics import markdown_table
+    from viewseg.eval.options import check_eval_arguments
     from viewseg.model import resolve_device
-    from viewseg.core.io import atomic_write
-    from viewseg.model.checkpoint import CheckpointError
-    from viewseg.data.layout import DatasetFolderError
+    from viewseg.core.config import ConfigError
+    from viewseg.core.io import atomic_write, output_folder_problem
     from viewseg.model.checkpoint import load_checkpoint
     from viewseg.trajectories.noise import CameraNoise
 
+    try:
+        check_eval_arguments(args)
+        if problem := output_folder_problem(args.out):
+            raise ConfigError(f"--out {args.out}: {problem}")
+    except ConfigError as e:
+        print(f"viewseg-baselines: {e}", file=sys.stderr)
+        return 2
     try:
         run_cfg = load_checkpoint(args.seg2d).config
         d = run_cfg["data"]
@@ -50,9 +59,9 @@ def main(argv: list[str] | None = None) -> int:
         noise = CameraNoise(args.camera_noise_deg, 0.0, args.noise_seed)
         results = evaluate_baselines(args.seg2d, ds, args.variants, noise, args.splat_radius,
                                      resolve_device(args.device), progress=not args.no_progress)
-    except (CheckpointError, DatasetFolderError, ValueError) as e:
+    except ValueError as e:  # CheckpointError, DatasetFolderError, ImageFileError, a checkpoint unfit for the data
         print(f"viewseg-baselines: {e}", file=sys.stderr)
-        return 2
+        return 1
     write_baselines(results, args.out, extra={"seg2d": str(Path(args.seg2d).resolve()),
                                               "splat_radius": args.splat_radius})
     table = markdown_table({k: (r.semantic, r.depth) for k, r in results.items()}, compact=True)

@@ -28,15 +28,32 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Exit status 0 on success, 2 for a usage error (bad option values, an unusable --out / --save-predictions,
+    an unknown --method), 1 for bad data (the checkpoint, the dataset's images or JSON documents); errors are one
+    line ``viewseg-eval: <message>`` on stderr naming the file and the problem."""
     args = build_parser().parse_args(argv)
+    from viewseg.core.config import ConfigError
+    from viewseg.core.io import FileFormatError, output_folder_problem
+    from viewseg.data.layout import DatasetFolderError
     from viewseg.eval.evaluate import eval_dataset, evaluate, load_model, write_report
     from viewseg.eval.metrics import markdown_table
+    from viewseg.eval.options import check_eval_arguments
     from viewseg.model import prepare_device
     from viewseg.model.checkpoint import CheckpointError, resolve_checkpoint
     from viewseg.model.registry import UnknownMethodError
-    from viewseg.data.layout import DatasetFolderError
     from viewseg.trajectories.noise import CameraNoise
 
+    def fail(e: Exception, status: int) -> int:
+        print(f"viewseg-eval: {e}", file=sys.stderr)
+        return status
+
+    try:
+        check_eval_arguments(args)
+        for flag, folder in (("--out", args.out), ("--save-predictions", args.save_predictions)):
+            if folder is not None and (problem := output_folder_problem(folder)):
+                raise ConfigError(f"{flag} {folder}: {problem}")
+    except ConfigError as e:
+        return fail(e, 2)
     device = prepare_device(args.device)  # on CPU: about 40% faster model evaluation (viewseg.model.runtime)
     try:
         ckpt_path = resolve_checkpoint(args.checkpoint)
@@ -45,14 +62,20 @@ def main(argv: list[str] | None = None) -> int:
         if args.width or args.height:
             size = (args.width or run_cfg["data"]["width"], args.height or run_cfg["data"]["height"])
         ds = eval_dataset(args.dataset, run_cfg, args.scenes, args.label_set, size, args.max_pairs)
-    except (CheckpointError, DatasetFolderError, UnknownMethodError) as e:
-        print(f"viewseg-eval: {e}", file=sys.stderr)
-        return 2
-    noise = CameraNoise(args.camera_noise_deg, args.camera_noise_translation, args.noise_seed)
-    result = evaluate(model, ds, noise, args.save_predictions, progress=not args.no_progress)
+    except UnknownMethodError as e:
+        return fail(e, 2)
+    except (CheckpointError, DatasetFolderError, FileFormatError) as e:
+        return fail(e, 1)
     run_dir = ckpt_path.parent.parent if ckpt_path.parent.name == "checkpoints" else ckpt_path.parent
     suffix = f"-noise{args.camera_noise_deg:g}" if args.camera_noise_deg else ""
     out = args.out or run_dir / "eval" / f"{Path(args.dataset).resolve().name}{suffix}"
+    if problem := output_folder_problem(out):
+        return fail(f"{out}: cannot hold the report: {problem}", 2)
+    noise = CameraNoise(args.camera_noise_deg, args.camera_noise_translation, args.noise_seed)
+    try:
+        result = evaluate(model, ds, noise, args.save_predictions, progress=not args.no_progress)
+    except (DatasetFolderError, FileFormatError) as e:  # a bad image of a pair: no report is written
+        return fail(e, 1)
     js, md = write_report(result, out, run_dir.name, {"method": args.method or run_cfg.get("method"),
                                                       "inference": args.inference})
     print(markdown_table({run_dir.name: (result.semantic, result.depth)}))

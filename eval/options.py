@@ -9,10 +9,11 @@ the parsed values sit at ``args.<field name>``.
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
-from viewseg.core.config import add_config_arguments
+from viewseg.core.config import ConfigError, add_config_arguments
 from viewseg.labelmaps import LABEL_SET_NAMES
 
 #: ``--inference`` modes of ViewSeg's whole-image rendering (configs: :func:`viewseg.eval.evaluate.load_model`).
@@ -65,3 +66,25 @@ def add_eval_arguments(parser: argparse.ArgumentParser, *names: str, rename: Map
     rename = rename or {}
     flags = {rename.get(n, n if n == "dataset" else "--" + n.replace("_", "-")): n for n in names}
     add_config_arguments(parser, EvalOptions, flags, required=required)
+
+
+#: The values each numeric option accepts: field -> (test, the rule in words). None always passes.
+LIMITS = {
+    "camera_noise_deg": (lambda v: 0.0 <= v <= 180.0, "a number of degrees in [0, 180]"),
+    "camera_noise_translation": (lambda v: 0.0 <= v < math.inf, "a finite number of metres >= 0"),
+    "max_pairs": (lambda v: v >= 1, "an integer >= 1"),
+    "width": (lambda v: v >= 1, "an integer >= 1"),
+    "height": (lambda v: v >= 1, "an integer >= 1"),
+}
+
+
+def check_eval_arguments(args: argparse.Namespace, rename: Mapping[str, str] | None = None) -> None:
+    """ConfigError naming the option (as :func:`add_eval_arguments` named it, with the same ``rename``) whose
+    parsed value is outside :data:`LIMITS` (NaN included); options the command does not have are skipped."""
+    rename = rename or {}
+    for name, (ok, rule) in LIMITS.items():
+        flag = rename.get(name, "--" + name.replace("_", "-"))
+        dest = flag.lstrip("-").replace("-", "_")
+        value = getattr(args, dest, None)
+        if value is not None and not ok(value):
+            raise ConfigError(f"{flag} must be {rule}, got {value}")

@@ -35,8 +35,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Exit status 0 on success, 2 for a usage error (bad option values, an unusable --out), 1 for bad data (a
+    checkpoint, the dataset's files); one-line errors ``viewseg-robustness: <message>`` on stderr."""
     args = build_parser().parse_args(argv)
     from viewseg.eval.robustness import parse_levels, parse_models, pivot_table, run_study
+    from viewseg.core.config import ConfigError
+    from viewseg.core.io import FileFormatError, output_folder_problem
+    from viewseg.eval.options import check_eval_arguments
     from viewseg.model import prepare_device
     from viewseg.model.checkpoint import CheckpointError
     from viewseg.data.layout import DatasetFolderError
@@ -44,11 +49,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         levels = parse_levels(args.noise)
         models = parse_models(args.checkpoints)
-    except ValueError as e:
+        check_eval_arguments(args, rename={"camera_noise_translation": "--noise-translation"})
+        if (args.width is None) != (args.height is None):
+            raise ConfigError("give both --width and --height, or neither")
+        if problem := output_folder_problem(args.out):
+            raise ConfigError(f"--out {args.out}: {problem}")
+    except ValueError as e:  # ConfigError too
         print(f"viewseg-robustness: {e}", file=sys.stderr)
-        return 2
-    if (args.width is None) != (args.height is None):
-        print("viewseg-robustness: give both --width and --height, or neither", file=sys.stderr)
         return 2
     size = (args.width, args.height) if args.width else None
     device = prepare_device(args.device)
@@ -56,9 +63,9 @@ def main(argv: list[str] | None = None) -> int:
         result = run_study(models, args.dataset, levels, args.out, args.scenes, args.max_pairs, size, args.label_set,
                            args.noise_seed, args.noise_translation, device, args.inference,
                            progress=not args.no_progress)
-    except (CheckpointError, DatasetFolderError) as e:
+    except (CheckpointError, DatasetFolderError, FileFormatError) as e:
         print(f"viewseg-robustness: {e}", file=sys.stderr)
-        return 2
+        return 1
     print(pivot_table(result, "miou"))
     print(f"wrote {args.out / 'robustness.md'}, robustness.csv, robustness.json and robustness.png")
     return 0

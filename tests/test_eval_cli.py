@@ -43,12 +43,12 @@ def test_camera_noise_changes_predictions_reproducibly(tiny_run, tiny_dataset_di
 
 
 def test_bad_checkpoint_is_a_clear_error(tmp_path, tiny_dataset_dir, capsys):
-    assert eval_main([str(tmp_path / "nope"), str(tiny_dataset_dir)]) == 2
+    assert eval_main([str(tmp_path / "nope"), str(tiny_dataset_dir)]) == 1
     assert "no checkpoint" in capsys.readouterr().err
 
 
 def test_missing_dataset_is_a_clear_error(tiny_run, tmp_path, capsys):
-    assert eval_main([str(tiny_run), str(tmp_path / "no_dataset"), "--device", "cpu"]) == 2
+    assert eval_main([str(tiny_run), str(tmp_path / "no_dataset"), "--device", "cpu"]) == 1
     assert "dataset folder not found" in capsys.readouterr().err
 
 

@@ -55,7 +55,7 @@ def test_study_writes_tables_plot_and_reuses_results(tiny_run, tiny_dataset_dir,
 
 
 def test_bad_inputs_are_clear_errors(tiny_dataset_dir, tmp_path, capsys):
-    assert robustness_main([str(tmp_path / "nope"), "--dataset", str(tiny_dataset_dir)]) == 2
+    assert robustness_main([str(tmp_path / "nope"), "--dataset", str(tiny_dataset_dir)]) == 1
     assert "no checkpoint" in capsys.readouterr().err
     assert robustness_main(["x", "--dataset", str(tiny_dataset_dir), "--noise", "0,ten"]) == 2
     assert "not a number" in capsys.readouterr().err
