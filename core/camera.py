@@ -30,6 +30,7 @@ triangular, ``K[0, 1]`` a skew, usually 0); :func:`pixel_rays` needs an :class:`
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,9 +44,21 @@ REPLICA_TO_HABITAT_WORLD = np.array(
 )
 
 
+def _image_size(name: str, value) -> int:
+    """``value`` as an int; ValueError naming ``name`` unless it is a positive integer."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value <= 0:
+        raise ValueError(f"{name} must be a positive integer (pixels), got {value!r}")
+    return int(value)
+
+
 @dataclass(frozen=True)
 class Intrinsics:
-    """A pinhole camera's image size (pixels) and intrinsics (pixels), conventions in the module docstring."""
+    """A pinhole camera's image size (pixels) and intrinsics (pixels), conventions in the module docstring.
+
+    Checked on construction (ValueError naming the field and the value): ``width`` and ``height`` positive
+    integers, ``fx`` and ``fy`` finite and > 0, the principal point inside the image (``0 <= cx <= width``,
+    ``0 <= cy <= height``, finite). Values are stored as Python ``int`` / ``float``.
+    """
 
     width: int
     height: int
@@ -54,16 +67,32 @@ class Intrinsics:
     cx: float
     cy: float
 
+    def __post_init__(self):
+        for name in ("width", "height"):
+            object.__setattr__(self, name, _image_size(name, getattr(self, name)))
+        for name in ("fx", "fy", "cx", "cy"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
+                raise ValueError(f"{name} must be a number (pixels), got {value!r}")
+            object.__setattr__(self, name, float(value))
+        for name in ("fx", "fy"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite focal length > 0 (pixels), got {value!r}")
+        for name, size in (("cx", "width"), ("cy", "height")):
+            value, limit = getattr(self, name), getattr(self, size)
+            if not (math.isfinite(value) and 0.0 <= value <= limit):
+                raise ValueError(f"{name} must be inside the image, 0 <= {name} <= {size} ({limit}), got {value!r}")
+
     @classmethod
     def from_hfov(cls, width: int = 1024, height: int = 768, hfov_deg: float = 60.0) -> "Intrinsics":
         """Square pixels, principal point at the image centre, the given horizontal field of view.
 
         The default is Hypersim's and the paper's camera: 1024x768, hfov 60 deg, fx = fy = 886.81.
         """
-        if width <= 0 or height <= 0:
-            raise ValueError(f"image size must be positive, got {width}x{height}")
+        width, height = _image_size("width", width), _image_size("height", height)
         if not 0.0 < hfov_deg < 180.0:
-            raise ValueError(f"horizontal field of view must be in (0, 180) degrees, got {hfov_deg}")
+            raise ValueError(f"hfov_deg (the horizontal field of view) must be in (0, 180) degrees, got {hfov_deg!r}")
         f = (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
         return cls(width, height, f, f, width / 2.0, height / 2.0)
 
