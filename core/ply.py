@@ -12,11 +12,15 @@ file and the problem):
   ``vertex_index``); every face has 3 corners or every face has 4 (a mixed mesh is an error: this reader never
   triangulates); optional scalar ``object_id`` of any integer type; other scalar face properties are skipped.
 - Any other element (scalar or list properties) anywhere in the file is skipped.
-- Bytes after the last element are ignored (trailing data is tolerated, as plyfile and habitat-sim do).
+- The data must end where the header's counts say: bytes after the last element (binary), or lines after the
+  last row other than blank ones (ASCII), are an error (a header that declares fewer faces than the file holds
+  would otherwise drop the rest silently).
 
-Checked: missing file, not a PLY / malformed header, data shorter than the header says, vertex index out of
-range (names the face), non-finite vertex position (names the vertex), 0 vertices or 0 faces, corner counts
-other than 3 or 4, mixed corner counts (names the face).
+Checked: missing file, not a PLY / malformed header, data shorter than the header says, trailing data, a size
+that does not fit the header's counts (a wrong vertex or face count: the message gives what the header declares,
+what the file holds and which count would fit), vertex index out of range (names the face), non-finite vertex
+position (names the vertex), 0 vertices or 0 faces, corner counts other than 3 or 4, mixed corner counts (names
+the face).
 
 Writing (:func:`write_mesh`, :func:`write_vertex_ply`): the header is plyfile's, the data one fixed-stride
 little-endian block per element; atomic (:func:`viewseg.core.io.atomic_write`). :func:`write_mesh` writes
@@ -165,6 +169,7 @@ class _FaceStride:
     count_offset: int  # offset of the corner count inside a face record
     count_dtype: np.dtype
     corners: int  # face 0's corner count
+    data_start: int  # file offset of the first data byte (the end of the header)
 
 
 def _corner_problem(k: int, i: int, m: int) -> str:
@@ -194,15 +199,17 @@ def _face_stride(f: BinaryIO, header: PlyData, layout: _Layout, path: Path) -> _
         return None
     order = header.byte_order
     start, size = f.tell(), os.fstat(f.fileno()).st_size
+    data_start = start
     for element in header.elements:
         if element is layout.face:
             break
         if any(isinstance(p, PlyListProperty) for p in element.properties):
             return None
         nbytes = element.count * np.dtype(element.dtype(order)).itemsize
-        if start + nbytes > size:
-            raise FileFormatError(path, f"truncated file: {element.count} {element.name!r} rows need {nbytes} "
-                                        f"bytes, only {size - start} left")
+        if start + nbytes > size:  # a file cut short, or a header declaring more rows than there are
+            problem = _size_problem(header, layout, data_start, size, 0, require_fit=True)
+            raise FileFormatError(path, problem or f"truncated file: {element.count} {element.name!r} rows need "
+                                                   f"{nbytes} bytes, only {size - start} left")
         start += nbytes
     count_offset = 0
     for p in layout.face.properties:
@@ -215,19 +222,70 @@ def _face_stride(f: BinaryIO, header: PlyData, layout: _Layout, path: Path) -> _
     if len(head) < count_dtype.itemsize:
         raise FileFormatError(path, "truncated file: data ends before the first face")
     corners = int(np.frombuffer(head, count_dtype)[0])
-    if corners not in (3, 4):
-        raise FileFormatError(path, _corner_problem(corners, 0, corners))
+    if corners not in (3, 4):  # a wrong vertex count in the header also lands here: face 0 starts mid-vertex
+        problem = _size_problem(header, layout, data_start, size, corners)
+        raise FileFormatError(path, problem or _corner_problem(corners, 0, corners))
+    return _FaceStride(start, _face_row_bytes(layout, order, corners), count_offset, count_dtype, corners,
+                       data_start)
+
+
+def _face_row_bytes(layout: _Layout, order: str, corners: int) -> int:
+    """Bytes of one binary face record with ``corners`` corners."""
     stride = 0
     for p in layout.face.properties:
         if p is layout.indices:
-            stride += count_dtype.itemsize + corners * np.dtype(p.list_dtype(order)[1]).itemsize
+            count_t, index_t = p.list_dtype(order)
+            stride += np.dtype(count_t).itemsize + corners * np.dtype(index_t).itemsize
         else:
             stride += np.dtype(p.dtype(order)).itemsize
-    return _FaceStride(start, stride, count_offset, count_dtype, corners)
+    return stride
 
 
-def _face_counts_error(f: BinaryIO, fs: _FaceStride, num_faces: int, path: Path) -> FileFormatError:
-    """The faces did not fit the fixed stride: report the first face whose corner count differs, else truncation."""
+def _size_problem(header: PlyData, layout: _Layout, data_start: int, size: int, corners: int,
+                  require_fit: bool = False) -> str | None:
+    """None when the binary data after the header (``size - data_start`` bytes) has the size the header's counts
+    give with ``corners`` corners per face (or when that size cannot be known: list properties elsewhere);
+    else what the header declares, what the file holds, and which vertex or face count would fit (``corners``
+    other than 3 or 4: whichever of 3 and 4 fits). With ``require_fit``, None also when no count fits."""
+    order = header.byte_order
+    if header.text or any(isinstance(p, PlyListProperty) for e in header.elements if e is not layout.face
+                          for p in e.properties):
+        return None
+    fixed = {e.name: np.dtype(e.dtype(order)).itemsize for e in header.elements if e is not layout.face}
+    data, V, F = size - data_start, layout.vertex.count, layout.face.count
+
+    def expected(k: int) -> int:
+        return sum(fixed[e.name] * e.count for e in header.elements if e is not layout.face) + F * _face_row_bytes(
+            layout, order, k)
+
+    if data == expected(corners):
+        return None
+
+    def fits(k: int) -> list[str]:
+        vsize, fsize, out = fixed[layout.vertex.name], _face_row_bytes(layout, order, k), []
+        for rest, unit, what in ((data - expected(k) + V * vsize, vsize, "vertices"),
+                                 (data - expected(k) + F * fsize, fsize, "faces")):
+            if rest > 0 and rest % unit == 0:
+                out.append(f"{rest // unit} {what}")
+        return out
+
+    k = corners if corners in (3, 4) else next((k for k in (4, 3) if fits(k)), 4)
+    if require_fit and not fits(k):
+        return None
+    diff = data - expected(k)
+    extra = f"{diff} bytes of trailing data" if diff > 0 else f"{-diff} bytes short"
+    hint = f"; that size fits {' or '.join(fits(k))} (a wrong count in the header?)" if fits(k) else ""
+    return (f"header and data disagree in size: the header declares {V} vertices ({fixed[layout.vertex.name]} "
+            f"bytes each) and {F} faces ({_face_row_bytes(layout, order, k)} bytes each with {k} corners), "
+            f"{expected(k)} bytes of data, but the file holds {data} bytes after the header ({extra}){hint}")
+
+
+def _face_counts_error(f: BinaryIO, fs: _FaceStride, header: PlyData, layout: _Layout,
+                       path: Path) -> FileFormatError:
+    """The faces did not fit the fixed stride: a file whose size does not fit the header (a wrong count: corner
+    counts other than 3 or 4 then are bytes of other records), else the first face whose corner count differs,
+    else truncation."""
+    num_faces = layout.face.count
     f.seek(fs.start)
     need = num_faces * fs.stride
     buf = f.read(need)
@@ -238,6 +296,10 @@ def _face_counts_error(f: BinaryIO, fs: _FaceStride, num_faces: int, path: Path)
     rest = buf[n_full * fs.stride:]
     if n_full < num_faces and len(rest) >= fs.count_offset + size:  # count of the first partial face
         counts = np.append(counts, np.frombuffer(rest, fs.count_dtype, 1, fs.count_offset))
+    if not np.isin(counts, (3, 4)).all():
+        problem = _size_problem(header, layout, fs.data_start, os.fstat(f.fileno()).st_size, fs.corners)
+        if problem is not None:
+            return FileFormatError(path, problem)
     _check_corner_counts(counts.astype(np.int64), path)  # a mixed mesh shows up before the (apparent) truncation
     if n_full < num_faces:
         return FileFormatError(path, f"truncated file: {num_faces} faces need {need} bytes, only {len(buf)} left")
@@ -257,7 +319,38 @@ def _element_error(e: PlyElementParseError, path: Path) -> FileFormatError:
     return FileFormatError(path, f"bad data in element {name!r}{row}{prop}: {e.message}")
 
 
-def _read_data(f: BinaryIO, path: Path, layout: _Layout, fs: _FaceStride | None) -> PlyData:
+def _check_ascii_rows(f: BinaryIO, header: PlyData, layout: _Layout, path: Path) -> None:
+    """ASCII data is one line per row: other than the header's row count (blank lines aside) is trailing data or
+    a truncated file / wrong count (plyfile would stop after the declared rows and drop the rest silently)."""
+    lines = [line for line in f.read().split(b"\n") if line.strip()]
+    rows = sum(e.count for e in header.elements)
+    if len(lines) == rows:
+        return
+    what = "trailing data" if len(lines) > rows else "truncated file or wrong counts in the header"
+    declared = " and ".join(f"{e.count} {e.name!r}" for e in header.elements)
+    hint = ""
+    if [e.name for e in header.elements] == [layout.vertex.name, layout.face.name]:
+        n_fields = len(layout.vertex.properties)
+        m = next((k for k, line in enumerate(lines) if len(line.split()) != n_fields), len(lines))
+        if 0 < m < len(lines):
+            hint = f"; the data looks like {m} vertices and {len(lines) - m} faces (a wrong count in the header?)"
+    raise FileFormatError(path, f"{what}: the header declares {declared} rows ({rows} lines of data), the file "
+                                f"holds {len(lines)} data lines{hint}")
+
+
+def _check_binary_end(f: BinaryIO, header: PlyData, layout: _Layout, fs: _FaceStride | None, data_start: int,
+                      path: Path) -> None:
+    """The binary data read must end the file: bytes after the last element mean a wrong count in the header."""
+    end, size = f.tell(), os.fstat(f.fileno()).st_size
+    if end >= size:
+        return
+    problem = None if fs is None else _size_problem(header, layout, data_start, size, fs.corners)
+    last = header.elements[-1]
+    raise FileFormatError(path, problem or f"{size - end} bytes of trailing data after the last element "
+                                           f"({last.count} {last.name!r} rows declared; a wrong count in the header?)")
+
+
+def _read_data(f: BinaryIO, path: Path, header: PlyData, layout: _Layout, fs: _FaceStride | None) -> PlyData:
     known = {} if fs is None else {layout.face.name: {layout.indices.name: fs.corners}}
     f.seek(0)
     try:
@@ -266,7 +359,7 @@ def _read_data(f: BinaryIO, path: Path, layout: _Layout, fs: _FaceStride | None)
             return PlyData.read(f, mmap="c", known_list_len=known)
     except PlyElementParseError as e:
         if fs is not None and e.element is not None and e.element.name == layout.face.name:
-            raise _face_counts_error(f, fs, layout.face.count, path) from None
+            raise _face_counts_error(f, fs, header, layout, path) from None
         raise _element_error(e, path) from None
     except UnicodeDecodeError:
         raise FileFormatError(path, "bad ASCII data: non-ASCII bytes after the header") from None
@@ -326,9 +419,15 @@ def read_mesh(path: str | os.PathLike) -> PlyMesh:
         raise FileFormatError(path, "not a regular file")
     with open(path, "rb") as f:
         header = _parse_header(f, path)
+        data_start = f.tell()
         layout = _check_layout(header, path)
+        if header.text:
+            _check_ascii_rows(f, header, layout, path)
+            f.seek(data_start)
         fs = _face_stride(f, header, layout, path)
-        data = _read_data(f, path, layout, fs)
+        data = _read_data(f, path, header, layout, fs)
+        if not header.text:
+            _check_binary_end(f, header, layout, fs, data_start, path)
         # np.asarray: plain views of plyfile's (memory-mapped) records; _build_mesh copies what it keeps
         vertex = np.asarray(data[layout.vertex.name].data)
         face = np.asarray(data[layout.face.name].data)

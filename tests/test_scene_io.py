@@ -260,10 +260,9 @@ def test_optional_alpha(tmp_path):
     assert read_ply(write(tmp_path, "b.ply", replica_like())).alpha is None
 
 
-def test_trailing_bytes_are_tolerated(tmp_path):
-    """Documented choice: data after the last element is ignored."""
-    assert_mesh_equal(read_ply(write(tmp_path, "t.ply", replica_like(trailer=b"\x00garbage\n"))), quad_mesh())
-    assert_mesh_equal(read_ply(write(tmp_path, "a.ply", replica_like("ascii", trailer=b"1 2 3\n"))), quad_mesh())
+def test_blank_lines_after_ascii_data_are_tolerated(tmp_path):
+    """Trailing data is an error (BAD_PLY below); blank lines at the end of an ASCII file are not data."""
+    assert_mesh_equal(read_ply(write(tmp_path, "a.ply", replica_like("ascii", trailer=b"\n  \n"))), quad_mesh())
 
 
 # ----------------------------------------------------------------------------------------------- bad inputs
@@ -308,6 +307,21 @@ BAD_PLY = {
     "mixed_tri_quad": (lambda: replica_like(faces=[[0, 1, 2, 3], [1, 4, 5]]), "mixed"),
     "mixed_quad_tri_ascii": (lambda: replica_like("ascii", faces=[[0, 1, 2], [1, 4, 5, 2]]), "mixed"),
     "ascii_junk_token": (lambda: replica_like("ascii").replace(b"0.0 0.0 0.0", b"0.0 abc 0.0", 1), "not a number"),
+    # The header's counts must match the data: trailing data is an error, a wrong count is named as one.
+    "trailing_bytes": (lambda: replica_like(trailer=b"\x00garbage\n"), "9 bytes of trailing data"),
+    "trailing_ascii_line": (lambda: replica_like("ascii", trailer=b"1 2 3\n"), "trailing data"),
+    "too_few_faces_declared": (lambda: replica_like().replace(b"element face 2", b"element face 1"),
+                               "fits 2 faces"),
+    "too_few_faces_declared_ascii": (lambda: replica_like("ascii").replace(b"element face 2", b"element face 1"),
+                                     "trailing data"),
+    "too_few_vertices_declared": (lambda: replica_like().replace(b"element vertex 6", b"element vertex 5"),
+                                  "fits 6 vertices"),
+    "too_many_vertices_declared": (lambda: replica_like().replace(b"element vertex 6", b"element vertex 7"),
+                                   "fits 6 vertices"),
+    "too_many_vertices_declared_big_endian": (
+        lambda: replica_like("binary_big_endian").replace(b"element vertex 6", b"element vertex 8"), "fits 6 vertices"),
+    "wrong_vertex_count_ascii": (lambda: replica_like("ascii").replace(b"element vertex 6", b"element vertex 5"),
+                                 "looks like 6 vertices and 2 faces"),
 }
 
 
