@@ -1,8 +1,12 @@
 """The writer of a scene folder (layout in :mod:`viewseg.data.layout`); the render stage calls it.
 
-Resumable: every file is written atomically (temp + rename, :mod:`viewseg.core.io`) and a view
-counts as done when all its files exist, so rerunning after a kill writes only the missing views and ends with the
-same files. The manifest's ``settings`` identify a render: a folder holding another render is refused.
+Resumable: every file is written atomically (temp + rename, :mod:`viewseg.core.io`) and a view counts as done
+when all its files exist and decode (PNGs of the expected size and type, the ``.npy`` of the expected shape), so
+rerunning after a kill writes only the missing or broken views and ends with the same files. Temporary files a
+killed run left behind (``.NAME.XXXXXXXX.tmp``) are never output: :meth:`SceneWriter.remove_temp_files` deletes
+them when a render starts or resumes. The manifest's ``settings`` and ``inputs`` (a digest of the scene files the
+render read) identify a render: a folder holding a render with other settings, or of other scene content, is
+refused.
 """
 
 from __future__ import annotations
@@ -13,7 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from viewseg.core.camera import Intrinsics
-from viewseg.core.io import copy_file, write_npy, write_text
+from viewseg.core.io import (FileFormatError, copy_file, is_temp_file, read_npy, remove_stale_temp_files, write_npy,
+                             write_text)
 from viewseg.data import images, layout
 from viewseg.labelmaps import IGNORE_INDEX, LabelSet
 from viewseg.trajectories.pairs import Pair, PairConfig
@@ -32,12 +37,22 @@ class SceneWriter:
 
     # ------------------------------------------------------------------------------------------ state
 
-    def existing_state(self, settings: dict) -> str | None:
-        """State of a render already in the folder ('complete', 'rendering') or None; DatasetError when the
-        folder holds something else (other settings, no manifest but files, an unreadable manifest)."""
+    def existing_state(self, settings: dict, inputs: dict | None = None) -> str | None:
+        """State of a render already in the folder ('complete', 'rendering') or None (nothing there yet).
+
+        ``inputs``: the digest of the scene files this render reads (``{relative path: {"bytes", "blake2b"}}``);
+        when given, the folder's render must have been made from the same content.
+
+        Raises:
+            DatasetError: naming the folder, when it holds something else: files but no manifest.json, an
+                unreadable manifest, a render with other settings, or one made from other content of the scene
+                folder (``settings["source"]``), or a partial render that recorded no content digest.
+        """
+        if self.out.exists() and not self.out.is_dir():
+            raise DatasetError(f"{self.out}: exists and is not a folder; choose another --out")
         manifest = self.out / layout.MANIFEST
         if not manifest.exists():
-            if self.out.exists() and any(self.out.iterdir()):
+            if self._has_output_files():
                 raise DatasetError(f"{self.out}: folder exists, is not empty and has no manifest.json; "
                                    f"choose another --out")
             return None
@@ -45,19 +60,60 @@ class SceneWriter:
             old = json.loads(manifest.read_text())
         except json.JSONDecodeError as e:
             raise DatasetError(f"{manifest}: unreadable manifest ({e}); delete the folder to render again") from e
+        if not isinstance(old, dict):
+            raise DatasetError(f"{manifest}: unreadable manifest (not a JSON object); delete the folder to render "
+                               f"again")
         if old.get("settings") != settings:
-            diff = ", ".join(k for k in settings if old.get("settings", {}).get(k) != settings[k])
+            diff = ", ".join(k for k in settings if (old.get("settings") or {}).get(k) != settings[k])
             raise DatasetError(f"{self.out}: holds a render with other settings; use another --out or delete the "
                                f"folder (differences in: {diff})")
-        return old.get("state")
+        state = old.get("state")
+        if inputs is not None:
+            recorded = old.get("inputs")
+            source = settings.get("source", "the scene folder")
+            if recorded is None:
+                if state != "complete":  # a partial render of unknown content: its views may be of another room
+                    raise DatasetError(f"{self.out}: holds a partial render of {source} that recorded no digest of "
+                                       f"the scene files (an older viewseg); delete the folder to render again")
+            elif recorded != inputs:
+                changed = sorted(set(recorded) | set(inputs))
+                changed = [k for k in changed if recorded.get(k) != inputs.get(k)]
+                raise DatasetError(f"{self.out}: holds a render of other content of the scene folder {source} "
+                                   f"({', '.join(changed)} changed since); delete {self.out} or use another --out")
+        return state
+
+    def _has_output_files(self) -> bool:
+        """Whether the folder holds any file other than an atomic writer's temporary file (empty sub-folders,
+        as a run killed during its first write leaves them, do not count)."""
+        return self.out.exists() and any(p.is_file() and not is_temp_file(p) for p in self.out.rglob("*"))
+
+    def remove_temp_files(self) -> list[Path]:
+        """Delete the temporary files a killed run left in the folder (call when a render starts or resumes:
+        one writer per scene folder); returns them."""
+        return remove_stale_temp_files(self.out)
 
     def view_files(self, i: int) -> list[Path]:
         """Every file of view ``i``."""
         folders = layout.VIEW_FOLDERS + ((layout.DEPTH_FLOAT_FOLDER,) if self.float_depth else ())
         return [layout.view_file(self.out, d, i) for d in folders]
 
-    def view_done(self, i: int) -> bool:
-        return all(p.exists() for p in self.view_files(i))
+    def view_done(self, i: int, shape: tuple[int, int]) -> bool:
+        """Whether every file of view ``i`` exists and decodes as what it should be: (H, W) = ``shape`` PNGs of
+        the folder's encoding (:mod:`viewseg.data.images`, decoded in full), and ``(H, W)`` float32 for
+        ``depth_float``. A file cut short or damaged makes the view not done (it is rendered again)."""
+        readers = {"rgb": images.read_rgb, "instance": images.read_label16, "semantic": images.read_label8,
+                   "depth": images.read_label16}
+        for path in self.view_files(i):
+            if not path.is_file():
+                return False
+            try:
+                if path.parent.name == layout.DEPTH_FLOAT_FOLDER:
+                    read_npy(path, np.float32, tuple(shape))
+                else:
+                    readers[path.parent.name](path, tuple(shape))
+            except FileFormatError:
+                return False
+        return True
 
     # ------------------------------------------------------------------------------------------ writing
 

@@ -1,9 +1,16 @@
 """Render one scene into a dataset folder: views along a circling trajectory, source-target pairs, metadata.
 
 The folder's layout and files belong to the data stage (:mod:`viewseg.data.layout`, written through
-:class:`viewseg.data.writer.SceneWriter`). Resumable: a view counts as done when all its files exist, so rerunning
-after a kill renders only the missing views and ends with the same files. Pairs are computed from the depth PNGs
-on disk, so they do not depend on where a run was interrupted.
+:class:`viewseg.data.writer.SceneWriter`). Resumable: a view counts as done when all its files exist and decode,
+so rerunning after a kill renders only the missing or broken views and ends with the same files (byte for byte).
+Pairs are computed from the depth PNGs on disk, so they do not depend on where a run was interrupted.
+
+What a resume checks (:meth:`~viewseg.data.writer.SceneWriter.existing_state`): the folder holds a manifest
+with the same settings (label set, size, camera, trajectory, pairs, scene path) and the same ``inputs``, a
+BLAKE2b digest of the scene files the render reads (:data:`viewseg.scenes.replica_io.RENDER_INPUTS`); other
+settings or other content at the same scene path are refused (DatasetError naming the folder), leaving the
+folder as it is. Temporary files of a killed run are deleted first. The manifest says ``complete`` only after
+every other file is written.
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ from viewseg.labelmaps import (IGNORE_INDEX, LABEL_SET_NAMES, classes_from_insta
 from viewseg.render import BACKENDS
 from viewseg.render.contact_sheet import write_contact_sheet
 from viewseg.render.types import RenderMesh
-from viewseg.scenes.replica_io import load_semantic_mesh
+from viewseg.scenes.replica_io import load_semantic_mesh, render_inputs_digest
 from viewseg.trajectories.circle import CircleConfig, circle_trajectory
 from viewseg.trajectories.pairs import PairConfig, select_pairs
 
@@ -58,7 +65,11 @@ class RenderConfig:
     pairs: PairConfig = field(default_factory=PairConfig)
     """Source-target pair selection (overlap, translation, rotation thresholds, sources per target)."""
 
+    def __post_init__(self):
+        self.intrinsics()  # ValueError naming the field (width, height, hfov_deg, fx, fy, cx, cy) and the value
+
     def intrinsics(self) -> Intrinsics:
+        """The camera of every view (checked: :class:`~viewseg.core.camera.Intrinsics` raises ValueError)."""
         if self.fx is None:
             base = Intrinsics.from_hfov(self.width, self.height, self.hfov_deg)
             if self.fy is None and self.cx is None and self.cy is None:
@@ -109,7 +120,8 @@ def render_scene(scene_dir: str | Path, out_dir: str | Path, cfg: RenderConfig, 
     """Render one Replica-format scene folder into ``out_dir`` (resumes a partial render with the same settings).
 
     All input is checked before anything is written: a folder without the scene files, a label set unknown
-    or a trajectory with no valid view raise, leaving no output behind.
+    or a trajectory with no valid view raise, leaving no output behind. A folder holding a render with other
+    settings or of other scene content raises DatasetError and is left as it is.
     """
     from tqdm import tqdm
 
@@ -119,7 +131,9 @@ def render_scene(scene_dir: str | Path, out_dir: str | Path, cfg: RenderConfig, 
     label_set = get_label_set(cfg.label_set)
     writer = SceneWriter(out, cfg.float_depth)
     settings = {"format_version": layout.FORMAT_VERSION, "source": str(scene_dir.resolve()), **cfg.to_dict()}
-    state = writer.existing_state(settings)
+    inputs = render_inputs_digest(scene_dir)  # before loading: the content the views will be rendered from
+    state = writer.existing_state(settings, inputs)
+    writer.remove_temp_files()  # the folder is this render's (or absent): temp files there are a killed run's
     if state == "complete":  # nothing to do: skip loading the mesh and planning the trajectory
         num_views = json.loads((out / layout.MANIFEST).read_text())["num_views"]
         pairs = layout.pairs_from_json((out / layout.PAIRS).read_text())
@@ -146,13 +160,14 @@ def render_scene(scene_dir: str | Path, out_dir: str | Path, cfg: RenderConfig, 
             "depth": "planar z-depth, uint16 PNG in units of depth_scale metres, 0 = no hit",
             "num_views": len(c2w_all), "trajectory": {"centre": list(map(float, traj.center)),
                                                        "radius": float(traj.radius), "height": float(traj.height)},
+            "inputs": inputs,
         }
         writer.write_manifest(manifest)
         writer.write_cameras(intr, c2w_all)
         writer.copy_info_semantic(scene_dir / "habitat" / "info_semantic.json")
 
         renderer.set_mesh(rmesh)
-        todo = [i for i in range(len(c2w_all)) if not writer.view_done(i)]
+        todo = [i for i in range(len(c2w_all)) if not writer.view_done(i, (intr.height, intr.width))]
         for i in tqdm(todo, desc=f"render {scene_dir.name}", unit="view", disable=not progress, leave=False):
             view = renderer.render(intr, c2w_all[i])
             writer.write_view(i, view.rgb, view.instance, classes_from_instances(view.instance, class_table),
@@ -164,10 +179,8 @@ def render_scene(scene_dir: str | Path, out_dir: str | Path, cfg: RenderConfig, 
         writer.write_transforms(intr, c2w_all)
         if cfg.semantic_nerf:
             writer.write_semantic_nerf(c2w_all, label_set)
-        manifest.update(state="complete", num_pairs=len(pairs))  # the contact sheet reads it
-        writer.write_manifest(manifest)
-        write_contact_sheet(out, out / layout.CONTACT_SHEET)
-        manifest.update(state="complete", num_pairs=len(pairs))
+        write_contact_sheet(out, out / layout.CONTACT_SHEET)  # reads the manifest written above (state rendering)
+        manifest.update(state="complete", num_pairs=len(pairs))  # last: complete means every file is there
         writer.write_manifest(manifest)
     except BaseException:
         if created and rendered == 0 and out.exists():

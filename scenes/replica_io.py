@@ -25,6 +25,7 @@ A semantic mesh's face ``object_id`` must be 0 (void) or the id of an object in 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 import os
@@ -45,6 +46,9 @@ from .types import Mesh, ReplicaScene, SemanticInfo, SemanticObject
 MESH_PLY = Path("mesh.ply")
 SEMANTIC_PLY = Path("habitat") / "mesh_semantic.ply"
 SEMANTIC_INFO_JSON = Path("habitat") / "info_semantic.json"
+
+#: The files a render reads (:func:`load_semantic_mesh`); :func:`render_inputs_digest` covers exactly these.
+RENDER_INPUTS = (SEMANTIC_PLY, SEMANTIC_INFO_JSON)
 
 #: Object ids must fit in 16 bits (habitat-sim's uint16 path, Semantic-NeRF's uint16 instance PNGs).
 MAX_OBJECT_ID = 65535
@@ -318,6 +322,37 @@ def load_semantic_mesh(root: str | os.PathLike) -> tuple[Mesh, SemanticInfo]:
     if unknown:
         raise SceneFormatError(ply_path, _describe_unknown(unknown))
     return mesh, info
+
+
+def file_digest(path: str | os.PathLike, chunk: int = 1 << 20) -> dict:
+    """``{"bytes": size, "blake2b": hex digest}`` of a file, read in 1 MB chunks (about 1 GB/s).
+
+    Raises:
+        SceneFormatError: the file is missing or unreadable.
+    """
+    path = Path(path)
+    h = hashlib.blake2b(digest_size=32)
+    try:
+        with open(path, "rb") as f:
+            while block := f.read(chunk):
+                h.update(block)
+    except FileNotFoundError:
+        raise SceneFormatError(path, "file not found") from None
+    except OSError as e:
+        raise SceneFormatError(path, f"unreadable ({e.strerror or e})") from None
+    return {"bytes": path.stat().st_size, "blake2b": h.hexdigest()}
+
+
+def render_inputs_digest(root: str | os.PathLike) -> dict[str, dict]:
+    """``{relative path: file_digest}`` of the :data:`RENDER_INPUTS` of a scene folder (what a render reads).
+
+    A render records it, and a resume compares it: other content at the same path is another scene.
+
+    Raises:
+        SceneFormatError: the folder or one of the files is missing.
+    """
+    root = _scene_root(root)
+    return {p.as_posix(): file_digest(root / p) for p in RENDER_INPUTS}
 
 
 def load_replica_scene(root: str | os.PathLike, name: str | None = None) -> ReplicaScene:
