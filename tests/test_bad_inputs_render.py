@@ -281,6 +281,8 @@ TRIALS = [
     Trial("out-is-a-file", out_is_a_file, FRESH, 2, ("--out {out}: exists and is not a folder",)),
     Trial("out-under-a-file", out_is_a_file, ("{scene}", "--out", "{out}/sub", *SMALL), 2,
           ("--out {out}/sub: {out} is a file, not a folder",)),
+    Trial("not-a-scene-folder", nothing, ("{out}-nothing", "--out", "{out}", *SMALL), 1,
+          ("{out}-nothing: not a scene folder",)),
     # 5. intrinsics checked up front
     Trial("fx-negative", nothing, (*FRESH, "--fx", "-50"), 2, ("--fx: fx must be a finite focal length > 0", "-50")),
     Trial("fx-0", nothing, (*FRESH, "--fx", "0"), 2, ("--fx: fx must be a finite focal length > 0",)),
