@@ -6,8 +6,8 @@
 - ``viewseg-pointcloud CKPT DATASET --scene NAME --out FILE.ply``: a semantic point cloud of the learned field of one
   pair's source views (:mod:`.pointcloud`).
 
-Bad inputs (missing checkpoint, dataset, scene or predictions folder) print one line naming the path on stderr and
-return 2.
+Errors print one line ``<prog>: <message>`` on stderr: exit status 2 for bad option values, 1 for bad data (a
+missing or unreadable checkpoint, dataset, scene, image or predictions folder; the message names the path).
 """
 
 from __future__ import annotations
@@ -80,10 +80,10 @@ def build_pointcloud_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _usage(prog: str, message: object) -> int:
-    """Print ``prog: message`` on stderr; the exit status 2."""
+def _usage(prog: str, message: object, status: int = 2) -> int:
+    """Print ``prog: message`` on stderr; the exit status (2: a usage error, 1: bad data)."""
     print(f"{prog}: {message}", file=sys.stderr)
-    return 2
+    return status
 
 
 def _size_problem(args) -> str | None:
@@ -123,7 +123,7 @@ def figures_main(argv: list[str] | None = None) -> int:
         paths = write_figures(args.predictions, args.dataset, args.out, args.max, args.scale,
                               progress=not args.no_progress)
     except (PredictionsFolderError, DatasetFolderError, ImageFileError) as e:
-        return _usage("viewseg-figures", e)
+        return _usage("viewseg-figures", e, 1)
     print(f"wrote {len(paths)} figures to {args.out}")
     return 0
 
@@ -151,7 +151,7 @@ def video_main(argv: list[str] | None = None) -> int:
         result = trajectory_video(model, ds, args.scene, args.out, args.frames, args.fps, noise,
                                   progress=not args.no_progress, scale=args.scale)
     except (CheckpointError, DatasetFolderError, ImageFileError) as e:
-        return _usage(prog, e)
+        return _usage(prog, e, 1)
     print(f"wrote {result.path}: {result.frames} frames (views {result.targets})")
     return 0
 
@@ -183,7 +183,7 @@ def pointcloud_main(argv: list[str] | None = None) -> int:
                                      args.max_depth, args.chunk, progress=not args.no_progress)
         path = write_point_cloud_ply(args.out, cloud)
     except (CheckpointError, DatasetFolderError, ImageFileError) as e:
-        return _usage(prog, e)
+        return _usage(prog, e, 1)
     print(f"wrote {path}: {len(cloud.points)} of {cloud.num_in_view} in-view grid points (spacing "
           f"{cloud.spacing:.3f} m, depth limit {cloud.max_depth:.2f} m), target {sample.target}, sources "
           f"{list(sample.sources)}")

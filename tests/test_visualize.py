@@ -135,9 +135,9 @@ def test_figures_cli_on_saved_predictions(tiny_run, tiny_dataset_dir, tmp_path, 
                          "--no-progress"]) == 0
     assert len(list((tmp_path / "one").glob("*.png"))) == 1
     capsys.readouterr()
-    assert figures_main([str(tmp_path / "nothing"), str(tiny_dataset_dir), "--out", str(out)]) == 2
+    assert figures_main([str(tmp_path / "nothing"), str(tiny_dataset_dir), "--out", str(out)]) == 1
     assert "predictions.json" in capsys.readouterr().err
-    assert figures_main([str(pred), str(tmp_path / "no_data"), "--out", str(out)]) == 2
+    assert figures_main([str(pred), str(tmp_path / "no_data"), "--out", str(out)]) == 1
     assert "no_data" in capsys.readouterr().err
 
 
@@ -189,10 +189,10 @@ def test_video_cli(tiny_run, tiny_dataset_dir, tmp_path, capsys):
     with Image.open(out) as im:
         assert im.n_frames == 2
     assert "2 frames" in capsys.readouterr().out
-    assert video_main([str(tmp_path / "nope"), str(tiny_dataset_dir), "--scene", scene, "--out", str(out)]) == 2
+    assert video_main([str(tmp_path / "nope"), str(tiny_dataset_dir), "--scene", scene, "--out", str(out)]) == 1
     assert "no checkpoint" in capsys.readouterr().err
     assert video_main([str(tiny_run), str(tiny_dataset_dir), "--scene", "missing_scene", "--out", str(out),
-                       "--device", "cpu"]) == 2
+                       "--device", "cpu"]) == 1
     assert "missing_scene" in capsys.readouterr().err
     assert video_main([str(tiny_run), str(tiny_dataset_dir), "--scene", scene, "--out", str(out), "--width",
                        "50"]) == 2
@@ -282,7 +282,7 @@ def test_pointcloud_cli(tiny_run, tiny_dataset_dir, tmp_path, capsys):
     from plyfile import PlyData
     assert len(PlyData.read(str(out))["vertex"].data) > 0
     assert "in-view grid points" in capsys.readouterr().out
-    assert pointcloud_main([str(tmp_path / "nope"), str(tiny_dataset_dir), "--scene", scene, "--out", str(out)]) == 2
+    assert pointcloud_main([str(tmp_path / "nope"), str(tiny_dataset_dir), "--scene", scene, "--out", str(out)]) == 1
     assert "no checkpoint" in capsys.readouterr().err
     assert pointcloud_main([str(tiny_run), str(tiny_dataset_dir), "--scene", scene, "--pair", "999", "--out",
                             str(out), "--device", "cpu"]) == 2
