@@ -207,7 +207,8 @@ def _check_metadata(path: Path, meta: dict, tensors: dict[str, torch.Tensor]) ->
         for key in ("numpy", "python"):
             need(f"rng[{rank}].{key}", rj.get(key), isinstance(rj.get(key), dict), "an object")
         if f"rng/{rank}/torch_cpu" not in tensors:
-            raise CheckpointError(f"{path}: no tensor 'rng/{rank}/torch_cpu' for process {rank} of metadata field 'rng'")
+            raise CheckpointError(f"{path}: no tensor 'rng/{rank}/torch_cpu' for process {rank} of metadata "
+                                  f"field 'rng'")
 
 
 def _check_finite(path: Path, tensors: dict[str, torch.Tensor]) -> None:

@@ -394,7 +394,8 @@ def test_training_killed_at_any_write_resumes_bit_identically(tiny_dataset_dir, 
         assert sorted(a.keys()) == sorted(b.keys())
         for k in a.keys():
             ta, tb = a.get_tensor(k), b.get_tensor(k)
-            assert ta.dtype == tb.dtype and torch.equal(ta.reshape(-1).view(torch.uint8), tb.reshape(-1).view(torch.uint8)), k
+            bits_a, bits_b = ta.reshape(-1).view(torch.uint8), tb.reshape(-1).view(torch.uint8)
+            assert ta.dtype == tb.dtype and torch.equal(bits_a, bits_b), k
         assert a.metadata() == b.metadata()
     assert ref_ckpt.read_bytes() == got_ckpt.read_bytes()
 
@@ -435,3 +436,35 @@ def test_metrics_cut_short_by_a_kill_are_trimmed(tmp_path):
     path.write_text('{"step": 1}\nnot json\n{"step": 2}\n')
     with pytest.raises(RunFolderError, match="metrics.jsonl: line 2 is not a metrics record"):
         trim_metrics(path, 2)
+
+
+METADATA_EDITS = [
+    ("step", "3", "metadata field 'step' must be a non-negative integer, got \"3\""),
+    ("step", True, "metadata field 'step' must be a non-negative integer, got true"),
+    ("config", [], "metadata field 'config' must be an object"),
+    ("sampler", {"epoch": -1, "batch_in_epoch": 0}, "metadata field 'sampler.epoch' must be a non-negative integer"),
+    ("scaler", 3, "metadata field 'scaler' must be null or an object"),
+    ("optimizer", {"param_groups": [], "scalars": {}, "params": ["a"]},
+     "metadata field 'optimizer.params' must be a list of non-negative integers"),
+    ("rng", "none", "metadata field 'rng' must be a list of objects"),
+    ("sampler", None, "metadata field 'sampler' must be an object"),
+]
+
+
+@pytest.mark.parametrize("field,value,message", METADATA_EDITS, ids=[f"{f}={v!r}" for f, v, _ in METADATA_EDITS])
+def test_checkpoint_metadata_is_validated_on_load(field, value, message, tiny_run, tmp_path):
+    from viewseg.model.checkpoint import CheckpointError, load_checkpoint
+
+    path = tmp_path / "edited.ckpt"
+    with safe_open(str(Path(tiny_run) / "checkpoints" / "last.ckpt"), framework="pt") as f:
+        meta, tensors = dict(f.metadata()), {k: f.get_tensor(k) for k in f.keys()}
+    doc = json.loads(meta["viewseg"])
+    doc[field] = value
+    save_file(tensors, str(path), metadata={"viewseg": json.dumps(doc)})
+    with pytest.raises(CheckpointError) as err:
+        load_checkpoint(path)
+    assert str(err.value).startswith(f"{path}: ") and message in str(err.value)
+    del doc[field]
+    save_file(tensors, str(path), metadata={"viewseg": json.dumps(doc)})
+    with pytest.raises(CheckpointError, match=f"metadata field '{field}' is missing"):
+        load_checkpoint(path)
