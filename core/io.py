@@ -33,6 +33,9 @@ class FileFormatError(ValueError):
         self.problem = problem
         super().__init__(f"{self.path}: {problem}")
 
+    def __reduce__(self):  # picklable (the default would call cls(message)): crosses from worker processes
+        return type(self), (self.path, self.problem)
+
 
 # ----------------------------------------------------------------------------------------------- atomic writes
 

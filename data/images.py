@@ -29,9 +29,6 @@ MAX_DEPTH_M = 65535 * DEPTH_SCALE
 class ImageFileError(FileFormatError):
     """A dataset image is missing or unreadable, or has the wrong size or type (the message names the file)."""
 
-    def __reduce__(self):  # picklable, so that it crosses from a DataLoader worker to the training process
-        return type(self), (self.path, self.problem)
-
 
 def write_rgb(path: str | Path, rgb: np.ndarray) -> None:
     """(H, W, 3) RGB (cast to uint8) -> 8-bit PNG."""

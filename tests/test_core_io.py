@@ -243,3 +243,14 @@ def test_remove_stale_temp_files(tmp_path):
     assert all(p.exists() for p in keep) and not any(p.exists() for p in stale)
     assert remove_stale_temp_files(tmp_path / "missing") == []
     assert remove_stale_temp_files(tmp_path, recursive=False) == []
+
+
+def test_file_format_errors_survive_pickling():
+    import pickle
+
+    from viewseg.core.io import FileFormatError
+    from viewseg.data.images import ImageFileError
+
+    for cls in (FileFormatError, ImageFileError):
+        e = pickle.loads(pickle.dumps(cls("a/b.png", "not a readable image")))
+        assert type(e) is cls and str(e) == "a/b.png: not a readable image" and e.problem == "not a readable image"
