@@ -42,3 +42,23 @@ def count_writes(module: str, args: list[str], timeout: float = 600) -> int:
     assert res.returncode == 0, res.stderr[-2000:]
     line = [ln for ln in res.stderr.splitlines() if ln.startswith("KILLPOINTS_WRITES=")][-1]
     return int(line.split("=")[1])
+
+
+class DyingRenderer:
+    """Wraps a renderer and raises KeyboardInterrupt (as a kill would stop it) after ``n`` views, in process."""
+
+    def __init__(self, inner, n: int):
+        self.inner, self.n, self.name = inner, n, inner.name
+        self.gl_renderer, self.gl_version = inner.gl_renderer, inner.gl_version
+
+    def set_mesh(self, mesh):
+        self.inner.set_mesh(mesh)
+
+    def render(self, intr, c2w):
+        if self.n == 0:
+            raise KeyboardInterrupt("killed")
+        self.n -= 1
+        return self.inner.render(intr, c2w)
+
+    def close(self):
+        pass

@@ -91,27 +91,7 @@ class World:
         from viewseg.render import make_renderer
 
         with make_renderer("pyrender") as inner, pytest.raises(KeyboardInterrupt):
-            render_scene(scene, self.out / scene.name, SMALL_CFG, renderer=Dying(inner, views), progress=False)
-
-
-class Dying:
-    """A renderer that raises KeyboardInterrupt (as a kill would stop it) after ``n`` views."""
-
-    def __init__(self, inner, n: int):
-        self.inner, self.n, self.name = inner, n, inner.name
-        self.gl_renderer, self.gl_version = inner.gl_renderer, inner.gl_version
-
-    def set_mesh(self, mesh):
-        self.inner.set_mesh(mesh)
-
-    def render(self, intr, c2w):
-        if self.n == 0:
-            raise KeyboardInterrupt("killed")
-        self.n -= 1
-        return self.inner.render(intr, c2w)
-
-    def close(self):
-        pass
+            render_scene(scene, self.out / scene.name, SMALL_CFG, renderer=killpoints.DyingRenderer(inner, views), progress=False)
 
 
 def edit_ply_header(path: Path, element: str, delta: int) -> None:

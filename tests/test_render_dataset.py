@@ -4,6 +4,7 @@ import hashlib
 import json
 
 import numpy as np
+import killpoints
 import pytest
 
 from viewseg.labelmaps import get_label_set, instance_to_class_table
@@ -98,28 +99,6 @@ def test_semantic_nerf_layout(rendered):
     assert (sn / "rgb" / "rgb_9.png").read_bytes() == (out / "rgb" / "000009.png").read_bytes()
 
 
-class DyingRenderer:
-    """Wraps a renderer and raises after ``n`` renders, like a job killed mid-way."""
-
-    name = "pyrender-egl"
-
-    def __init__(self, inner, n):
-        self.inner, self.n = inner, n
-        self.gl_renderer, self.gl_version = inner.gl_renderer, inner.gl_version
-
-    def set_mesh(self, mesh):
-        self.inner.set_mesh(mesh)
-
-    def render(self, intr, c2w):
-        if self.n == 0:
-            raise KeyboardInterrupt("killed")
-        self.n -= 1
-        return self.inner.render(intr, c2w)
-
-    def close(self):
-        pass
-
-
 def test_killed_and_resumed_render_gives_the_same_files(tiny_scene_dir, tmp_path):
     from viewseg.render import make_renderer
 
@@ -127,7 +106,7 @@ def test_killed_and_resumed_render_gives_the_same_files(tiny_scene_dir, tmp_path
     whole = render_scene(tiny_scene_dir, tmp_path / "whole", cfg, progress=False)
     with make_renderer("pyrender") as inner:
         with pytest.raises(KeyboardInterrupt):
-            render_scene(tiny_scene_dir, tmp_path / "resumed", cfg, renderer=DyingRenderer(inner, 4), progress=False)
+            render_scene(tiny_scene_dir, tmp_path / "resumed", cfg, renderer=killpoints.DyingRenderer(inner, 4), progress=False)
     state = json.loads((tmp_path / "resumed" / "manifest.json").read_text())["state"]
     assert state == "rendering" and len(list((tmp_path / "resumed" / "rgb").iterdir())) == 4
     again = render_scene(tiny_scene_dir, tmp_path / "resumed", cfg, progress=False)
