@@ -73,7 +73,8 @@ def is_temp_file(path: str | os.PathLike) -> bool:
 
 
 def remove_stale_temp_files(folder: str | os.PathLike, recursive: bool = True) -> list[Path]:
-    """Delete the temporary files an interrupted writer left in ``folder`` (and its sub-folders); returns them.
+    """Delete the temporary files (and :func:`atomic_folder` folders) an interrupted writer left in ``folder`` and
+    its sub-folders; returns them.
 
     Call it when a job that owns ``folder`` starts or resumes (one writer per folder): any temporary file there
     then belongs to a killed earlier run. Files of other names are never touched.
@@ -81,11 +82,14 @@ def remove_stale_temp_files(folder: str | os.PathLike, recursive: bool = True) -
     folder = Path(folder)
     if not folder.is_dir():
         return []
-    found = [p for p in (folder.rglob(".*.tmp") if recursive else folder.glob(".*.tmp"))
-             if p.is_file() and is_temp_file(p)]
+    found = [p for p in (folder.rglob(".*.tmp") if recursive else folder.glob(".*.tmp")) if is_temp_file(p)]
+    found = [p for p in found if not any(q in found for q in p.parents)]  # inside a temporary folder: goes with it
     for p in found:
-        with contextlib.suppress(FileNotFoundError):
-            p.unlink()
+        if p.is_dir() and not p.is_symlink():  # an atomic_folder's
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            with contextlib.suppress(FileNotFoundError):
+                p.unlink()
     return found
 
 
@@ -102,6 +106,31 @@ def output_folder_problem(folder: str | os.PathLike) -> str | None:
             return f"{'it' if p == folder else p} is not writable"
         return None
     return None
+
+
+@contextlib.contextmanager
+def atomic_folder(path: str | os.PathLike) -> Iterator[Path]:
+    """A temporary folder ``.NAME.XXXXXXXX.tmp`` beside ``path`` to fill; it becomes ``path`` only on success.
+
+    An existing ``path`` is replaced as a whole (renamed away, then deleted) once the new one is complete; if
+    anything raises, the temporary folder is deleted and ``path`` is left as it was.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"))
+    try:
+        yield tmp
+        os.chmod(tmp, 0o755)
+        if path.exists():
+            old = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"))
+            os.replace(path, old / path.name)
+            os.replace(tmp, path)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, path)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
 
 
 def write_bytes(path: str | os.PathLike, data: bytes) -> None:

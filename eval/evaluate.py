@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from viewseg.core.io import atomic_write
+from viewseg.core.io import atomic_folder, atomic_write
 from viewseg.data import images, layout
 from viewseg.eval.bootstrap import PairAccumulators
 from viewseg.eval.metrics import DepthAccumulator, DepthMetrics, SemanticConfusion, SemanticMetrics
@@ -94,6 +94,13 @@ def evaluate(model, dataset, noise: CameraNoise | None = None, save_dir: str | P
     predicted), ``<scene>/depth/<target>.png`` (uint16 mm) and, for methods that predict colour,
     ``<scene>/rgb/<target>.png`` (8-bit) plus ``predictions.json`` listing each pair.
     """
+    if save_dir is not None:  # all predictions or none: a failure part-way leaves save_dir as it was
+        with atomic_folder(save_dir) as staging:
+            return _evaluate(model, dataset, noise, staging, progress, desc)
+    return _evaluate(model, dataset, noise, None, progress, desc)
+
+
+def _evaluate(model, dataset, noise, save: Path | None, progress: bool, desc: str) -> EvalResult:
     from tqdm import tqdm
 
     ls = dataset.label_set
@@ -101,7 +108,6 @@ def evaluate(model, dataset, noise: CameraNoise | None = None, save_dir: str | P
     depth_acc = DepthAccumulator()
     per_pair: list[PairAccumulators] = []
     preds: list[dict] = []
-    save = Path(save_dir) if save_dir is not None else None
     for i in tqdm(range(len(dataset)), desc=desc, unit="pair", disable=not progress, leave=False):
         s, out = predict_pair(model, dataset, i, noise)
         pred_sem, pred_depth = out.semantic, out.depth  # (H, W) class ids, (H, W) metres

@@ -116,6 +116,18 @@ def rgb_wrong_size(ctx):
     write_png(first_target(ctx, "rgb"), np.zeros((24, 32, 3), np.uint8))
 
 
+def later_depth_truncated(ctx):
+    """A pair after the first one (its views not among the first pair's) with its target depth cut short, named
+    ``{target}``: evaluation has already predicted the first pair when it meets it; ``{preds}`` is watched."""
+    pairs = layout.read_pairs(ctx.scene_dir / layout.PAIRS)
+    first = {pairs[0].target, *pairs[0].sources}
+    k, pair = next((k, q) for k, q in enumerate(pairs) if k > 0 and q.target not in first)
+    ctx.names["max_pairs"] = str(k + 1)
+    p = ctx.watch("target", layout.view_file(ctx.scene_dir, "depth", pair.target))
+    p.write_bytes(p.read_bytes()[: p.stat().st_size // 2])
+    ctx.watch("preds", ctx.tmp / "preds")
+
+
 def every_depth_8bit(ctx):
     for p in sorted((ctx.scene_dir / "depth").glob("*.png")):
         write_png(p, np.full((48, 64), 7, np.uint8))
@@ -274,6 +286,9 @@ ROWS = [
     Row("eval-depth-truncated", "eval", depth_truncated, EVAL, 1, "{target}: not a readable image"),
     Row("eval-rgb-random-bytes", "eval", rgb_random_bytes, EVAL, 1, "{target}: not a readable image"),
     Row("eval-rgb-wrong-size", "eval", rgb_wrong_size, EVAL, 1, "{target}: expected 64x48 pixels, got 32x24"),
+    Row("eval-save-predictions-bad-later-pair", "eval", later_depth_truncated,
+        ("{run}", "{data}", "--out", "{out}", "--max-pairs", "{max_pairs}", "--scenes", "{scene}", "--device", "cpu",
+         "--no-progress", "--save-predictions", "{preds}"), 1, "{target}: not a readable image"),
     Row("eval-cameras-nan-pose", "eval", cameras(_set_pose_nan), EVAL, 1,
         "{scene_dir}/cameras.json: frames[2].c2w_opencv: 1 NaN/inf entries"),
     Row("eval-camera-noise-negative", "eval", nothing, (*EVAL, "--camera-noise-deg", "-5"), 2,
@@ -348,6 +363,7 @@ def test_bad_input_is_a_one_line_error_and_writes_nothing(row, tiny_dataset_dir,
     assert "weights_only=False" not in err
     assert status == row.status, err
     assert snapshot(ctx.watched) == before  # no output, no partial output, inputs untouched
+    assert not [q for q in tmp_path.rglob("*") if is_temp_file(q)]  # no temporary file or folder left
     if "marker" in ctx.names:
         assert not Path(ctx.names["marker"]).exists(), "the pickle's code ran"
 

@@ -254,3 +254,28 @@ def test_file_format_errors_survive_pickling():
     for cls in (FileFormatError, ImageFileError):
         e = pickle.loads(pickle.dumps(cls("a/b.png", "not a readable image")))
         assert type(e) is cls and str(e) == "a/b.png: not a readable image" and e.problem == "not a readable image"
+
+
+def test_atomic_folder_replaces_whole_or_not_at_all(tmp_path):
+    from viewseg.core.io import atomic_folder, is_temp_file, remove_stale_temp_files
+
+    dst = tmp_path / "preds"
+    with atomic_folder(dst) as d:
+        (d / "a.png").write_bytes(b"1")
+        assert not dst.exists()  # nothing visible until it is complete
+    assert sorted(p.name for p in dst.iterdir()) == ["a.png"]
+    try:
+        with atomic_folder(dst) as d:
+            (d / "b.png").write_bytes(b"2")
+            raise RuntimeError("failed part-way")
+    except RuntimeError:
+        pass
+    assert sorted(p.name for p in dst.iterdir()) == ["a.png"]  # the old folder, as it was
+    with atomic_folder(dst) as d:
+        (d / "c.png").write_bytes(b"3")
+    assert sorted(p.name for p in dst.iterdir()) == ["c.png"]  # replaced as a whole
+    assert not [p for p in tmp_path.iterdir() if is_temp_file(p)]
+    stale = tmp_path / ".preds.AbCd1234.tmp"  # an atomic_folder of a killed run
+    (stale / "x").mkdir(parents=True)
+    (stale / "x" / ".y.png.AbCd1234.tmp").write_bytes(b"")
+    assert remove_stale_temp_files(tmp_path) == [stale] and not stale.exists() and dst.is_dir()
