@@ -93,9 +93,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         reports = [read_report(s) for s in args.reports]
         md, table_csv = compare(reports)
-    except ReportError as e:
+    except ReportError as e:  # an unreadable or mismatched report: bad data
         print(f"viewseg-compare: {e}", file=sys.stderr)
-        return 2
+        return 1
     print(md)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)

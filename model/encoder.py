@@ -51,7 +51,7 @@ class SegmentationEncoder(nn.Module):
         except Exception as err:  # noqa: BLE001 - any download failure (offline, hub error) gets one clear message
             if not download:
                 raise
-            raise RuntimeError(
+            raise WeightsFileError(
                 f"could not download the ImageNet weights of backbone {backbone!r} through segmentation_models_pytorch "
                 f"(Hugging Face Hub repo smp-hub/{backbone}.imagenet): {type(err).__name__}: {err}. If this machine is "
                 f"offline, save a torchvision {backbone} state dict to a file and set encoder_weights to its path."
@@ -83,7 +83,8 @@ class SegmentationEncoder(nn.Module):
 
 class WeightsFileError(ValueError):
     """A local encoder weights file (``encoder_weights=FILE``) that is missing, unreadable, refused (a pickle that
-    would run code), not a state dict of finite tensors, or not of the backbone; the message names the file."""
+    would run code), not a state dict of finite tensors, or not of the backbone; the message names the file. Also
+    ``encoder_weights=imagenet`` when the download fails (offline machine, hub error)."""
 
 
 def _read_state_dict(path: Path) -> dict:

@@ -136,7 +136,7 @@ def test_baselines_and_compare_cli(seg2d_run, tiny_run, tiny_dataset_dir, tmp_pa
     assert eval_main([tiny_run, str(tiny_dataset_dir), "--max-pairs", "2", "--width", "64", "--height", "48",
                       "--out", str(tmp_path / "vs2"), "--no-progress", "--device", "cpu"]) == 0
     capsys.readouterr()
-    assert compare_main([str(tmp_path / "vs"), f"b={tmp_path / 'vs2'}"]) == 2  # other pairs: not comparable
+    assert compare_main([str(tmp_path / "vs"), f"b={tmp_path / 'vs2'}"]) == 1  # other pairs: not comparable
     assert "not comparable" in capsys.readouterr().err
     assert baselines_main([tiny_run, str(tiny_dataset_dir)]) == 1  # a ViewSeg checkpoint is not a 2D network
     assert "holds a 'viewseg' model, which cannot be evaluated as 'cloudseg'" in capsys.readouterr().err

@@ -458,7 +458,7 @@ def test_imagenet_weights_offline_give_a_clear_error(monkeypatch):
         raise OSError("We couldn't connect to 'https://huggingface.co' (offline)")
 
     monkeypatch.setattr(smp_encoders, "hf_hub_download", offline)
-    with pytest.raises(RuntimeError, match=r"ImageNet weights of backbone 'resnet18'.*offline"):
+    with pytest.raises(WeightsFileError, match=r"ImageNet weights of backbone 'resnet18'.*offline"):
         ViewSeg(tiny_config(encoder_weights="imagenet"))
 
 
