@@ -13,6 +13,13 @@ camera (OpenGL)     x right, y up, z backward (looks along -z). pyrender and ner
 world (habitat)     habitat-sim's Y-up world: habitat rotates Replica's Z-up meshes at load time,
                     (x, y, z)_replica -> (x, z, -y)_habitat; its cameras use OpenGL axes.
                     Convert with :func:`c2w_opencv_to_habitat`.
+camera (PyTorch3D)  x left, y up, z forward; a pose is a world-to-view ``R`` (3, 3), ``T`` (3,) acting on
+                    ROW vectors, ``X_view = X_world @ R + T`` (R is the transpose of the column-vector
+                    rotation). The official ViewSeg release stores these. Convert with
+                    :func:`pytorch3d_to_c2w_opencv`.
+NDC (PyTorch3D)     x left, y up; the shorter image side spans [-1, 1] (the longer one [-W/H, W/H] or
+                    [-H/W, H/W]), the image edges (not the outer pixel centres) at the ends. A focal length
+                    or principal point "in NDC units" lives here. Convert with :func:`intrinsics_from_ndc`.
 pixels              u right, v down, origin at the top-left *corner* of the image: the centre of
                     pixel (row i, column j) is (u, v) = (j + 0.5, i + 0.5). ``cx = width / 2`` puts
                     the principal point at the image centre.
@@ -21,6 +28,9 @@ pixels              u right, v down, origin at the top-left *corner* of the imag
 Projection: a camera-frame point (X, Y, Z) with Z > 0 lands at u = fx X / Z + cx, v = fy Y / Z + cy.
 Depth everywhere in viewseg is planar z-depth Z in metres (distance to the image plane, not ray length); 0 in a
 depth image means "nothing hit". Unprojection inverts projection at a given planar depth.
+
+Hypersim stores the ray length from the camera centre ("distance") instead of planar depth; convert with
+:func:`ray_distance_to_planar_depth`.
 
 Projection and unprojection take an :class:`Intrinsics` or a (3, 3) calibration matrix ``K`` (upper
 triangular, ``K[0, 1]`` a skew, usually 0); :func:`pixel_rays` needs an :class:`Intrinsics` (the image size).
@@ -140,6 +150,98 @@ def c2w_opencv_to_habitat(c2w_opencv: np.ndarray) -> np.ndarray:
 def c2w_habitat_to_opencv(c2w_habitat: np.ndarray) -> np.ndarray:
     """Inverse of :func:`c2w_opencv_to_habitat`."""
     return c2w_gl_to_opencv(REPLICA_TO_HABITAT_WORLD.T @ np.asarray(c2w_habitat, dtype=np.float64))
+
+
+#: PyTorch3D view axes (x left, y up, z forward) <-> OpenCV camera axes (x right, y down, z forward).
+_FLIP_XY3 = np.diag([-1.0, -1.0, 1.0])
+
+
+def pytorch3d_to_c2w_opencv(R, T) -> np.ndarray:
+    """A PyTorch3D camera pose (world-to-view, row vectors, view axes x left, y up) -> ``c2w_opencv``.
+
+    PyTorch3D maps a world point to its view frame as ``X_view = X_world @ R + T``, i.e. with column vectors
+    ``x_view = R^T x_world + T``; OpenCV's camera frame is ``x_cv = F x_view`` with ``F = diag(-1, -1, 1)``. So
+    ``w2c_opencv = [F R^T | F T]`` and its inverse is
+
+        ``c2w_opencv[:3, :3] = R F``  (the columns of R with x and y negated),  ``c2w_opencv[:3, 3] = -R T``.
+
+    Args:
+        R: (..., 3, 3) rotation in PyTorch3D's row-vector convention (numpy array, tensor or nested lists).
+        T: (..., 3) translation of the world-to-view transform (world units).
+    Returns:
+        (..., 4, 4) float64 c2w_opencv. Inverse: :func:`c2w_opencv_to_pytorch3d`.
+    """
+    R = np.asarray(R, dtype=np.float64)
+    T = np.asarray(T, dtype=np.float64)
+    if R.shape[-2:] != (3, 3) or T.shape[-1:] != (3,) or R.shape[:-2] != T.shape[:-1]:
+        raise ValueError(f"need R (..., 3, 3) and T (..., 3) with the same leading shape, got {R.shape} and {T.shape}")
+    c2w = np.zeros(R.shape[:-2] + (4, 4))
+    c2w[..., :3, :3] = R @ _FLIP_XY3
+    c2w[..., :3, 3] = -(R @ T[..., None])[..., 0]
+    c2w[..., 3, 3] = 1.0
+    return c2w
+
+
+def c2w_opencv_to_pytorch3d(c2w_opencv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of :func:`pytorch3d_to_c2w_opencv`: (..., 4, 4) c2w_opencv -> PyTorch3D ``R`` (..., 3, 3), ``T`` (..., 3)
+    (float64): ``R = c2w[:3, :3] F``, ``T = -R^T c2w[:3, 3]``."""
+    c2w = np.asarray(c2w_opencv, dtype=np.float64)
+    R = c2w[..., :3, :3] @ _FLIP_XY3
+    T = -(np.swapaxes(R, -1, -2) @ c2w[..., :3, 3:])[..., 0]
+    return R, T
+
+
+def _ndc_pair(name: str, value, default: float | None = None) -> tuple[float, float]:
+    """A scalar or a 2-vector (any array-like with 1 or 2 numbers) as (x, y) floats; ValueError naming ``name``."""
+    if value is None:
+        return default, default
+    a = np.asarray(value, dtype=np.float64).reshape(-1)
+    if a.size not in (1, 2) or not np.isfinite(a).all():
+        raise ValueError(f"{name} must be one finite number or two (x, y), got {np.asarray(value).tolist()!r}")
+    return (float(a[0]), float(a[-1]))
+
+
+def intrinsics_from_ndc(focal_length, width: int, height: int, principal_point=None) -> Intrinsics:
+    """A PyTorch3D ``PerspectiveCameras`` calibration in NDC units (``in_ndc=True``) -> pixel :class:`Intrinsics`.
+
+    With ``s = min(width, height) / 2`` pixels per NDC unit and NDC x left, y up (module docstring), a view-frame
+    point lands at ``x_ndc = f_x X / Z + p_x`` and at the pixel ``u = width / 2 - s x_ndc`` (``v`` likewise), so
+
+        ``fx = s f_x``, ``fy = s f_y``, ``cx = width / 2 - s p_x``, ``cy = height / 2 - s p_y``.
+
+    Args:
+        focal_length: one number (f_x = f_y) or two (f_x, f_y), NDC units (e.g. a (1,), (2,) or (1, 2) tensor).
+        width, height: image size in pixels.
+        principal_point: None (the image centre, PyTorch3D's default) or one / two numbers, NDC units.
+    Inverse: :func:`intrinsics_to_ndc`.
+    """
+    fx, fy = _ndc_pair("focal_length", focal_length)
+    px, py = _ndc_pair("principal_point", principal_point, 0.0)
+    s = min(_image_size("width", width), _image_size("height", height)) / 2.0
+    return Intrinsics(width, height, s * fx, s * fy, width / 2.0 - s * px, height / 2.0 - s * py)
+
+
+def intrinsics_to_ndc(intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of :func:`intrinsics_from_ndc`: (2,) focal length and (2,) principal point in NDC units (float64)."""
+    s = min(intr.width, intr.height) / 2.0
+    return (np.array([intr.fx / s, intr.fy / s]),
+            np.array([(intr.width / 2.0 - intr.cx) / s, (intr.height / 2.0 - intr.cy) / s]))
+
+
+def ray_distance_to_planar_depth(distance: np.ndarray, intr: Intrinsics) -> np.ndarray:
+    """(H, W) distance along each pixel-centre ray from the camera centre -> (H, W) float32 planar z-depth.
+
+    The camera-frame ray of pixel centre (u, v) is ``d = ((u - cx) / fx, (v - cy) / fy, 1)``; a point at
+    distance r along it has planar depth ``z = r / |d|`` (the same as ``r f / |(u - cx, v - cy, f)|`` when
+    fx = fy = f). Non-finite or non-positive distances (no hit) become 0.
+    """
+    r = np.asarray(distance, dtype=np.float64)
+    if r.shape != (intr.height, intr.width):
+        raise ValueError(f"distance image is {r.shape}, intrinsics say {(intr.height, intr.width)}")
+    u, v = pixel_centers(intr.width, intr.height)  # (H, W)
+    norm = np.sqrt(((u - intr.cx) / intr.fx) ** 2 + ((v - intr.cy) / intr.fy) ** 2 + 1.0)  # (H, W)
+    valid = np.isfinite(r) & (r > 0)
+    return np.where(valid, np.where(valid, r, 0.0) / norm, 0.0).astype(np.float32)
 
 
 def invert_rigid(T: np.ndarray) -> np.ndarray:
