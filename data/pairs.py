@@ -23,8 +23,8 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from viewseg.data.layout import DatasetFolderError, find_scenes
-from viewseg.data.scene import DatasetScene, ViewImages, load_scene
+from viewseg.data.layout import DatasetFolderError
+from viewseg.data.scene import DatasetScene, ViewImages, open_scenes
 from viewseg.labelmaps import get_label_set
 
 
@@ -136,7 +136,8 @@ class PairDataset(Dataset):
     """Source-target pairs of the scenes under ``root``; items are :class:`PairSample`.
 
     Args:
-        root: dataset folder (scene sub-folders as viewseg-render writes them), or one scene folder.
+        root: dataset folder (scene sub-folders as viewseg-render writes them), or one scene folder; or a folder
+            of the official ViewSeg release holding ``cameras_{split}.pt``, or that file (:mod:`viewseg.data.release`).
         scenes: scene folder names under ``root``; None = every scene found (:func:`~viewseg.data.layout.find_scenes`).
         label_set: label set of the class ids (``replica``, ``nyu40``, ``nyu37``, ``nyu13``), derived from
             ``instance/`` and each scene's ``info_semantic.json`` at load time.
@@ -150,13 +151,15 @@ class PairDataset(Dataset):
         include_full_target: also return the whole target images (for previews and evaluation).
         max_pairs: keep only the first ``max_pairs`` pairs (scene by scene, in file order); None = all.
         max_sources: give every pair only its first ``max_sources`` source views; None = all.
+        release: how to read a release folder (:class:`viewseg.data.release.ReleaseOptions`: split, image root,
+            depth units); None = its defaults (the train split).
     """
 
     def __init__(self, root: str | Path, scenes: Sequence[str] | None = None, label_set: str = "nyu40",
                  image_size: tuple[int, int] | None = None, rays_per_image: int = 1024,
                  source_rays_per_image: int = 256, seed: int = 0, include_full_target: bool = False,
                  max_pairs: int | None = None, source_size: tuple[int, int] | None = None,
-                 max_sources: int | None = None):
+                 max_sources: int | None = None, release=None):
         if rays_per_image < 1 or source_rays_per_image < 0:
             raise ValueError(f"rays_per_image must be >= 1 and source_rays_per_image >= 0, "
                              f"got {rays_per_image} and {source_rays_per_image}")
@@ -166,10 +169,9 @@ class PairDataset(Dataset):
         self.seed = int(seed)
         self.include_full_target = bool(include_full_target)
         self.epoch = 0
-        self.scenes: list[DatasetScene] = []
+        self.scenes: list[DatasetScene] = []  # or viewseg.data.release.ReleaseScene: the same interface
         self.items: list[tuple[int, int, tuple[int, ...]]] = []  # (scene index, target, sources)
-        for folder in find_scenes(root, scenes):
-            scene = load_scene(folder, self.label_set)
+        for scene in open_scenes(root, scenes, self.label_set, release):
             for p in scene.pairs:
                 self.items.append((len(self.scenes), p.target, p.sources))
             self.scenes.append(scene)
@@ -180,7 +182,7 @@ class PairDataset(Dataset):
                 raise ValueError(f"max_sources must be >= 1, got {max_sources}")
             self.items = [(si, t, src[:max_sources]) for si, t, src in self.items]
         if not self.items:
-            raise DatasetFolderError(f"{root}: no source-target pairs in {[s.folder.name for s in self.scenes]}")
+            raise DatasetFolderError(f"{root}: no source-target pairs in {[s.name for s in self.scenes]}")
         nsrc = {len(src) for _, _, src in self.items}
         if len(nsrc) != 1:
             raise DatasetFolderError(f"{root}: pairs have different numbers of source views {sorted(nsrc)}")

@@ -10,14 +10,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import NamedTuple
+from typing import NamedTuple, Sequence
 
 import cv2
 import numpy as np
 
 from viewseg.core.camera import Intrinsics
 from viewseg.data import images, layout
-from viewseg.data.layout import DatasetFolderError
+from viewseg.data.layout import DatasetFolderError, find_scenes
 from viewseg.labelmaps import LabelSet, classes_from_instances, instance_to_class_table
 from viewseg.scenes.errors import SceneFormatError
 from viewseg.scenes.replica_io import read_semantic_info
@@ -112,3 +112,17 @@ def load_scene(folder: Path, label_set: LabelSet) -> DatasetScene:
                                      f"{layout.CAMERAS} has {n} views")
     scale = float(manifest.get("depth_scale", images.DEPTH_SCALE))
     return DatasetScene(folder.name, folder, intr, c2w, table, scale, tuple(pairs))
+
+
+def open_scenes(root: str | Path, scenes: Sequence[str] | None, label_set: LabelSet, release=None) -> list:
+    """The scenes of a dataset root in either source format, each with :class:`DatasetScene`'s interface.
+
+    ``root`` holding ``cameras_{split}.pt`` (or being such a file) is the official ViewSeg release
+    (:mod:`viewseg.data.release`, read with ``release``, a :class:`~viewseg.data.release.ReleaseOptions`, default
+    the train split); anything else is a dataset written by viewseg-render (:func:`~viewseg.data.layout.find_scenes`,
+    :func:`load_scene`)."""
+    from viewseg.data.release import is_release_root, load_release_scenes
+
+    if is_release_root(root):
+        return load_release_scenes(root, scenes, label_set, release)
+    return [load_scene(f, label_set) for f in find_scenes(root, scenes)]

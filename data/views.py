@@ -14,8 +14,8 @@ from typing import Sequence
 import numpy as np
 import torch
 
-from viewseg.data.layout import DatasetFolderError, find_scenes
-from viewseg.data.scene import DatasetScene, load_scene
+from viewseg.data.layout import DatasetFolderError
+from viewseg.data.scene import DatasetScene, open_scenes
 from viewseg.labelmaps import get_label_set
 
 
@@ -38,14 +38,15 @@ class ViewDataset:
     """Every view of the scenes under ``root`` at ``width`` x ``height``; view ``i`` is (scene, view index).
 
     Args:
-        root, scenes, label_set: as :class:`viewseg.data.pairs.PairDataset`.
+        root, scenes, label_set, release: as :class:`viewseg.data.pairs.PairDataset`.
         width, height: the resolution views are resized to (RGB area / bilinear, labels and depth nearest).
     """
 
-    def __init__(self, root: str | Path, scenes: Sequence[str] | None, label_set: str, width: int, height: int):
+    def __init__(self, root: str | Path, scenes: Sequence[str] | None, label_set: str, width: int, height: int,
+                 release=None):
         self.label_set = get_label_set(label_set)
         self.width, self.height = int(width), int(height)
-        self.scenes: list[DatasetScene] = [load_scene(f, self.label_set) for f in find_scenes(root, scenes)]
+        self.scenes: list[DatasetScene] = open_scenes(root, scenes, self.label_set, release)
         self.index = [(si, v) for si, s in enumerate(self.scenes) for v in range(s.num_views)]
         if not self.index:
             raise DatasetFolderError(f"{root}: no views in {[s.name for s in self.scenes]}")
