@@ -144,15 +144,19 @@ def eval_dataset(data: str | Path, run_config: dict, scenes=None, label_set: str
     """The evaluation dataset at the training run's label set: targets at ``size`` = (W, H) (default the run's
     training resolution), source views always at the training resolution, as the model was trained on them
     (the model renders any target resolution: rays come from the target's own intrinsics). ``max_sources``: give
-    every pair only its first so many source views (the paper's input study)."""
+    every pair only its first so many source views (the paper's input study). Release data (a folder holding
+    ``cameras_{split}.pt``) is read at its TEST split with the run's image root and depth units; give the
+    ``cameras_val.pt`` file itself as ``data`` for another split."""
     from viewseg.data.pairs import PairDataset
+    from viewseg.data.release import ReleaseOptions
 
     d = run_config["data"]
     ls = get_label_set(label_set or d["label_set"])
     train_size = (int(d["width"]), int(d["height"]))
+    release = ReleaseOptions("test", d.get("release_image_root", ""), d.get("release_depth_units", "metres"))
     return PairDataset(data, scenes=scenes, label_set=ls.name, image_size=size or train_size, rays_per_image=1,
                           source_rays_per_image=0, include_full_target=True, max_pairs=max_pairs,
-                          source_size=train_size, max_sources=max_sources)
+                          source_size=train_size, max_sources=max_sources, release=release)
 
 
 def write_report(result: EvalResult, out_dir: str | Path, name: str, extra: dict | None = None) -> tuple[Path, Path]:

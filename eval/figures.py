@@ -319,6 +319,7 @@ def write_figures(predictions_dir: str | Path, dataset_root: str | Path, out_dir
     from viewseg.data import images
     from viewseg.data.layout import DatasetFolderError
     from viewseg.data.pairs import PairDataset
+    from viewseg.data.release import ReleaseOptions
 
     folder = read_predictions(predictions_dir)
     preds = folder.predictions[:max_figures] if max_figures is not None else folder.predictions
@@ -326,7 +327,8 @@ def write_figures(predictions_dir: str | Path, dataset_root: str | Path, out_dir
         return []
     scene_names = sorted({p.scene for p in preds})
     ds = PairDataset(dataset_root, scenes=scene_names, label_set=folder.label_set,
-                        image_size=(folder.width, folder.height), rays_per_image=1, source_rays_per_image=0)
+                        image_size=(folder.width, folder.height), rays_per_image=1, source_rays_per_image=0,
+                        release=ReleaseOptions("test"))  # release data: the split viewseg-eval reads
     scenes = {s.name: s for s in ds.scenes}
     shape = (folder.height, folder.width)
     out = Path(out_dir)

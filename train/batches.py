@@ -25,7 +25,13 @@ from torch.utils.data import DataLoader, Dataset, DistributedSampler
 from viewseg.data.images import ImageFileError
 from viewseg.data.layout import DatasetFolderError
 from viewseg.data.pairs import PairDataset, collate_pairs
+from viewseg.data.release import ReleaseOptions
 from viewseg.data.views import ViewDataset
+
+
+def release_options(d) -> ReleaseOptions:
+    """How to read ``d.root`` (a :class:`viewseg.train.config.DataConfig`) if it is release data."""
+    return ReleaseOptions(d.split, d.release_image_root, d.release_depth_units)
 
 
 class ResumableSampler(DistributedSampler):
@@ -83,7 +89,8 @@ class PairBatches:
     def __init__(self, cfg, rank: int, world_size: int, pin_memory: bool):
         d, o = cfg.data, cfg.optim
         self.dataset = PairDataset(d.root, d.scenes, d.label_set, (d.width, d.height), d.rays_per_image,
-                                   d.source_rays_per_image, o.seed, include_full_target=False, max_pairs=d.max_pairs)
+                                   d.source_rays_per_image, o.seed, include_full_target=False, max_pairs=d.max_pairs,
+                                   release=release_options(d))
         self.sampler = ResumableSampler(self.dataset, o.batch_size, world_size, rank, o.seed)
         if self.sampler.batches_per_epoch < 1:
             raise DatasetFolderError(f"{d.root}: {len(self.dataset)} pairs cannot fill one batch of {o.batch_size} "
@@ -141,7 +148,7 @@ class ViewBatches:
 
     def __init__(self, cfg, rank: int, world_size: int, pin_memory: bool):
         d, o = cfg.data, cfg.optim
-        self.dataset = ViewDataset(d.root, d.scenes, d.label_set, d.width, d.height)
+        self.dataset = ViewDataset(d.root, d.scenes, d.label_set, d.width, d.height, release_options(d))
         self.seed, self.batch_size, self.rank = o.seed, o.batch_size, rank
 
     def describe(self) -> str:

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import yaml
 
 from viewseg.core.config import ConfigError, config_from_dict
+from viewseg.data.release import DEPTH_UNITS as RELEASE_DEPTH_UNITS, SPLITS as RELEASE_SPLITS
 from viewseg.labelmaps import LABEL_SET_NAMES, get_label_set
 from viewseg.model import ModelConfig
 from viewseg.model.seg2d import Seg2DConfig
@@ -36,7 +37,8 @@ class DataConfig:
     """Which rendered scenes to train on, at which resolution, with how many rays per item."""
 
     root: str = ""
-    """Dataset folder written by viewseg-render (scene sub-folders); set by ``--data``."""
+    """Dataset folder written by viewseg-render (scene sub-folders), or a dataset folder of the official ViewSeg
+    release (it holds ``cameras_{split}.pt``; viewseg.data.release) or one such file; set by ``--data``."""
     scenes: list[str] | None = field(default=None, metadata={"metavar": "NAME"})
     """Scene folder names under ``root`` to use; None = every scene found there."""
     label_set: str = field(default="nyu40", metadata={"choices": LABEL_SET_NAMES})
@@ -52,6 +54,15 @@ class DataConfig:
     """Rays sampled on EACH source view for the source-view loss (0 disables it)."""
     max_pairs: int | None = None
     """Use only the first ``max_pairs`` source-target pairs (scene by scene, file order); None = all."""
+    split: str = field(default="train", metadata={"choices": RELEASE_SPLITS})
+    """Release data only: which ``cameras_{split}.pt`` of the ``root`` folder to read (a ``cameras_*.pt`` file
+    given as ``root`` is read whatever this says)."""
+    release_image_root: str = ""
+    """Release data only: the folder its image / semantic / depth paths are relative to; "" = the first of the
+    dataset folder, its sibling ``hypersim_renderings`` and its parent that holds the first image."""
+    release_depth_units: str = field(default="metres", metadata={"choices": RELEASE_DEPTH_UNITS})
+    """Release data only: ``metres`` (Hypersim's ``depth_meters`` files, as the release's reader reads them) or
+    ``asset`` (depth times each view's ``meters_per_asset``)."""
     num_workers: int = 0
     """DataLoader worker processes per training process (0 = load in the training process)."""
     camera_noise_deg: float = field(default=0.0, metadata={"metavar": "A"})
