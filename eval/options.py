@@ -25,7 +25,8 @@ class EvalOptions:
     """What to evaluate on and how; every field is one option of the evaluation commands."""
 
     dataset: str | None = None
-    """Dataset folder written by viewseg-render (one sub-folder per scene), or one scene folder."""
+    """Dataset folder written by viewseg-render (one sub-folder per scene), or one scene folder; or a dataset folder
+    of the official ViewSeg release (read at its test split) or one of its ``cameras_{split}.pt`` files."""
     scenes: list[str] | None = field(default=None, metadata={"metavar": "NAME"})
     """Only these scenes of the dataset; None = every scene."""
     max_pairs: int | None = None

@@ -73,8 +73,10 @@ def build_parser(prog: str = "viewseg-train") -> argparse.ArgumentParser:
                + "\n\nexamples:\n" + cmd["examples"],
     )
     p.add_argument("--data", type=Path, default=None,
-                   help="dataset folder written by viewseg-render (one sub-folder per scene), or one scene folder "
-                        "(required unless --resume finds it in the run's config.yaml)")
+                   help="dataset folder written by viewseg-render (one sub-folder per scene), or one scene folder, "
+                        "or a dataset folder of the official ViewSeg release holding cameras_{split}.pt (split: "
+                        "--set data.split=) or one such file (required unless --resume finds it in the run's "
+                        "config.yaml)")
     p.add_argument("--out", type=Path, required=True,
                    help="run folder; created if missing; must not hold a run unless --resume is given")
     p.add_argument("--preset", default=cmd["preset"], choices=list(PRESETS),
