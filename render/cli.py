@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import re
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -20,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from viewseg.core.config import ConfigError, add_config_arguments, add_set_arguments, config_from_args
-from viewseg.core.io import is_temp_file, write_json
+from viewseg.core.io import is_temp_file, output_folder_problem, write_json
 from viewseg.data import layout
 from viewseg.data.writer import DatasetError
 from viewseg.render.dataset import RenderConfig, SceneRenderResult, render_scene
@@ -116,19 +115,6 @@ def option_message(message: str, argv: list[str], overrides: list[str]) -> str:
         if key in flags and _given(flags[key], argv):
             return f"{flags[key]}: {rest}"
     return message
-
-
-def out_problem(out: Path) -> str | None:
-    """Why ``out`` cannot be the dataset folder (a file, under a file, not writable), or None; it may not exist."""
-    existing = next((q for q in (out, *out.parents) if q.exists()), None)
-    if existing is None:
-        return None
-    if not existing.is_dir():
-        return (f"--out {out}: exists and is not a folder" if existing == out
-                else f"--out {out}: {existing} is a file, not a folder")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        return f"--out {out}: folder {existing} is not writable"
-    return None
 
 
 # ---------------------------------------------------------------------------------------------- index of scenes
@@ -261,8 +247,8 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(option_message(str(e), argv, getattr(args, "overrides", [])), 2)
     if args.workers < 1:
         return _fail(f"--workers must be >= 1, got {args.workers}", 2)
-    if problem := out_problem(args.out):
-        return _fail(problem, 2)
+    if problem := output_folder_problem(args.out):
+        return _fail(f"--out {args.out}: {problem}", 2)
     scenes = find_scenes(args.scenes)
     i, n = args.shard
     scenes = scenes[i::n]

@@ -260,7 +260,7 @@ TRIALS = [
     Trial("views-not-a-number", nothing, (*FRESH, "--views", "six"), 2, ("argument --views: invalid int value",)),
     Trial("out-is-a-file", out_is_a_file, FRESH, 2, ("--out {out}: exists and is not a folder",)),
     Trial("out-under-a-file", out_is_a_file, ("{scene}", "--out", "{out}/sub", *SMALL), 2,
-          ("--out {out}/sub: {out} is a file, not a folder",)),
+          ("--out {out}/sub: {out} exists and is not a folder",)),
     Trial("not-a-scene-folder", nothing, ("{out}-nothing", "--out", "{out}", *SMALL), 1,
           ("{out}-nothing: not a scene folder",)),
     # 5. intrinsics checked up front
