@@ -65,6 +65,7 @@ import torch
 from viewseg.core.camera import Intrinsics, intrinsics_from_ndc, pytorch3d_to_c2w_opencv, ray_distance_to_planar_depth
 from viewseg.core.rotations import rotation_angle_deg
 from viewseg.data import images
+from viewseg.core.io import FileFormatError, read_npy
 from viewseg.data.images import ImageFileError
 from viewseg.data.layout import DatasetFolderError
 from viewseg.data.scene import ViewImages, nearest_resize, resize_rgb
@@ -197,9 +198,9 @@ def _read_array(path: Path) -> np.ndarray:
     """The array of a per-view ``.hdf5`` (key ``"dataset"``; h5py imported here, only when needed) or ``.npy``."""
     if path.suffix == ".npy":
         try:
-            return np.load(path, allow_pickle=False)
-        except (ValueError, OSError, EOFError) as e:
-            raise ImageFileError(path, f"not a readable .npy array ({e})") from None
+            return read_npy(path)
+        except FileFormatError as e:
+            raise ImageFileError(e.path, e.problem) from None
     try:
         import h5py
     except ImportError:
