@@ -34,7 +34,7 @@ import os
 import subprocess
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 #: The four findings: (key, title, model a, model b); the paper's direction is a > b in mIoU.
@@ -358,10 +358,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ablations-only", action="store_true",
                     help="only the data, the 2D network and the --ablations runs (skips the benchmark's own "
                          "pre-training, fine-tuning and table)")
+    ap.add_argument("--ablation-steps", type=int, default=None, metavar="N",
+                    help="pre-training steps of each ablation run (default: the budget's, 300 for full); fewer "
+                         "fit a CPU without fast bf16 (no AMX), where a step takes about twice as long")
     args = ap.parse_args(argv)
     out = args.out or Path("outputs") / "quality" / f"seed{args.seed}"
-    out.mkdir(parents=True, exist_ok=True)
     b = BUDGETS[args.budget]
+    if args.ablation_steps is not None:
+        if args.ablation_steps < 1:
+            ap.error(f"--ablation-steps must be >= 1, got {args.ablation_steps}")
+        b = replace(b, ablation_steps=args.ablation_steps)
+    out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     log = lambda m: print(f"[quality {time.perf_counter() - t0:7.0f} s] {m}", flush=True)  # noqa: E731
     prepare_data(out, args.seed, b, log)
