@@ -378,6 +378,19 @@ def test_noisy_sources_perturb_only_source_rotations(tiny_dataset_dir):
     assert camera_noise(PRESETS["cpu-tiny"]) is None
 
 
+def test_camera_noise_ramp_scales_the_bounds():
+    cfg = dataclasses.replace(PRESETS["cpu-tiny"], data=dataclasses.replace(
+        PRESETS["cpu-tiny"].data, camera_noise_deg=10.0, camera_noise_translation=0.2, camera_noise_ramp_steps=40))
+    seed = cfg.optim.seed
+    assert camera_noise(cfg, 0) is None  # the ramp starts from exact cameras
+    assert camera_noise(cfg, 10) == CameraNoise(2.5, 0.05, seed)
+    assert camera_noise(cfg, 40) == camera_noise(cfg, 400) == camera_noise(cfg) == CameraNoise(10.0, 0.2, seed)
+    flat = dataclasses.replace(cfg, data=dataclasses.replace(cfg.data, camera_noise_ramp_steps=0))
+    assert camera_noise(flat, 0) == CameraNoise(10.0, 0.2, seed)  # no ramp: full noise from the first step
+    with pytest.raises(ConfigError, match="camera_noise_ramp_steps"):
+        validate(dataclasses.replace(cfg, data=dataclasses.replace(cfg.data, camera_noise_ramp_steps=-1)))
+
+
 def test_camera_noise_reaches_training(tiny_dataset_dir, tmp_path):
     common = ["--data", str(tiny_dataset_dir), "--preset", "cpu-tiny", "--no-progress", "--steps", "1", *ONE_THREAD,
               "--set", "optim.preview_every=0", "--set", "optim.log_every=1"]

@@ -71,6 +71,10 @@ class DataConfig:
     target camera stays exact. 0 = exact cameras."""
     camera_noise_translation: float = 0.0
     """Also shift each source camera centre by U[-t, t] metres along its own axes during training (0 = off)."""
+    camera_noise_ramp_steps: int = 0
+    """Noise curriculum: the bounds a and t grow linearly from 0 at step 0 to their full values at this step and
+    stay there (0 = full noise from the first step). The paper uses full noise throughout; a ramp lets a fine-tuning
+    learn the new rooms' objects from aligned features before it has to cope with misaligned ones."""
 
 
 @dataclass
@@ -290,6 +294,8 @@ def validate(cfg: TrainConfig) -> None:
     if not (0.0 <= d.camera_noise_deg <= 180.0) or not (0.0 <= d.camera_noise_translation < float("inf")):
         raise ConfigError(f"need 0 <= data.camera_noise_deg <= 180 and data.camera_noise_translation >= 0 "
                           f"(got {d.camera_noise_deg}, {d.camera_noise_translation})")
+    if d.camera_noise_ramp_steps < 0:
+        raise ConfigError(f"need data.camera_noise_ramp_steps >= 0 (got {d.camera_noise_ramp_steps})")
     if o.steps < 0 or o.batch_size < 1 or o.lr <= 0:
         raise ConfigError(f"need optim.steps >= 0, optim.batch_size >= 1, optim.lr > 0 "
                           f"(got {o.steps}, {o.batch_size}, {o.lr})")

@@ -10,6 +10,7 @@ camera of the batch is perturbed as in :mod:`viewseg.trajectories.noise`, with a
 process rank and the item, so the noise is fresh at every step, the same in a resumed run, and independent of
 the data order. The model then only knows the noisy poses: features are projected with them and the source-view
 rays start from them (as with real noisy poses, whose true values are unknown); the target camera stays exact.
+``data.camera_noise_ramp_steps`` grows the noise bounds linearly from 0 over the first steps (:func:`camera_noise`).
 
 Devices: ``auto`` takes CUDA when present, with mixed precision (``torch.autocast``, bf16 when the GPU supports
 it, else fp16 with a GradScaler). Under ``torchrun`` (WORLD_SIZE > 1) every process trains a
@@ -141,12 +142,18 @@ def amp_dtype(cfg: TrainConfig, device: torch.device) -> torch.dtype | None:
     return torch.float16
 
 
-def camera_noise(cfg: TrainConfig) -> CameraNoise | None:
-    """The training run's source-camera noise (seeded with ``optim.seed``), or None without noise."""
+def camera_noise(cfg: TrainConfig, step: int | None = None) -> CameraNoise | None:
+    """The training run's source-camera noise at optimiser step ``step`` (0-based; None = at full strength),
+    seeded with ``optim.seed``, or None without noise.
+
+    With ``data.camera_noise_ramp_steps`` = R > 0 the bounds are scaled by ``min(1, step / R)`` (the curriculum of
+    :class:`~viewseg.train.config.DataConfig`); step 0 of a ramp is exact (None).
+    """
     d = cfg.data
-    if d.camera_noise_deg <= 0 and d.camera_noise_translation <= 0:
+    scale = 1.0 if step is None or d.camera_noise_ramp_steps <= 0 else min(1.0, step / d.camera_noise_ramp_steps)
+    if scale * d.camera_noise_deg <= 0 and scale * d.camera_noise_translation <= 0:
         return None
-    return CameraNoise(d.camera_noise_deg, d.camera_noise_translation, cfg.optim.seed)
+    return CameraNoise(scale * d.camera_noise_deg, scale * d.camera_noise_translation, cfg.optim.seed)
 
 
 def noisy_sources(batch: PairSample, noise: CameraNoise, step: int, rank: int = 0) -> PairSample:
@@ -347,7 +354,9 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
         f"{', ' + str(ac_dtype).removeprefix('torch.') + ' autocast' if ac_dtype else ''}, "
         f"{info.world_size} process(es), steps {step} -> {o.steps}"
         + (f", source-camera noise {d.camera_noise_deg:g} deg / {d.camera_noise_translation:g} m" if
-           d.camera_noise_deg or d.camera_noise_translation else ""))
+           d.camera_noise_deg or d.camera_noise_translation else "")
+        + (f" (ramped up over {d.camera_noise_ramp_steps} steps)" if d.camera_noise_ramp_steps and (
+            d.camera_noise_deg or d.camera_noise_translation) else ""))
 
     def save(at: int) -> None:
         rng = _gather_rng(info)
@@ -361,7 +370,7 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
             copy_file(path, path.parent / ckpt_io.step_name(at), link=True)  # a hard link where possible
 
     result = TrainResult(model, step, run_dir)
-    noise = camera_noise(cfg) if method_cls.trains_on == "pairs" else None
+    noisy = method_cls.trains_on == "pairs" and camera_noise(cfg) is not None
     window: list[float] = []
     bar = tqdm(total=o.steps, initial=step, desc="train", unit="step", disable=not progress, dynamic_ncols=True)
     model.train()
@@ -370,6 +379,7 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
             t0 = time.perf_counter()
             batch = pending if pending is not None else batches.next(step).to(device, non_blocking=True)
             pending = None
+            noise = camera_noise(cfg, step) if noisy else None
             if noise is not None:
                 batch = noisy_sources(batch, noise, step, info.rank)
             optimizer.zero_grad(set_to_none=True)
