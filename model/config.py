@@ -8,8 +8,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-#: Backbones of the DeepLabv3+ encoder that are supported (segmentation_models_pytorch encoder names).
-BACKBONES = ("resnet18", "resnet34", "resnet50")
+#: Backbones of the DeepLabv3+ encoder that are supported: segmentation_models_pytorch encoder names, and
+#: ``deeplab-r50``, the official ViewSeg encoder (detectron2's DeepLabV3+, deeplab stem; viewseg.model.deeplab).
+BACKBONES = ("resnet18", "resnet34", "resnet50", "deeplab-r50")
 
 #: ``ModelConfig.density_activation`` values.
 DENSITY_ACTIVATIONS = ("relu", "softplus")
@@ -20,7 +21,9 @@ class ModelConfig:
     """ViewSeg: DeepLabv3+ encoder, PixelNeRF-style ResnetFC implicit function, NeRF volume rendering."""
 
     backbone: str = "resnet34"
-    """DeepLabv3+ encoder backbone: ``resnet18``, ``resnet34`` or ``resnet50`` (the official model uses ResNet-50)."""
+    """DeepLabv3+ encoder backbone: ``resnet18``, ``resnet34``, ``resnet50`` (segmentation_models_pytorch), or
+    ``deeplab-r50``: the official model's (detectron2's DeepLabV3+ on a ResNet-50 with the three-convolution deeplab
+    stem, dilated multi-grid res5; the backbone of checkpoints converted by ``viewseg-convert-official``)."""
 
     encoder_weights: str | None = None
     """Backbone initialisation: ``None`` (random), ``"imagenet"`` (segmentation_models_pytorch's own download from the
@@ -96,6 +99,9 @@ class ModelConfig:
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
             raise ValueError(f"backbone must be one of {BACKBONES}, got {self.backbone!r}")
+        if self.backbone == "deeplab-r50" and self.encoder_weights == "imagenet":
+            raise ValueError("encoder_weights 'imagenet' is a segmentation_models_pytorch download, which backbone "
+                             "'deeplab-r50' has not: give a local state dict file or None")
         for name in ("num_classes", "feature_dim", "hidden", "n_coarse"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")

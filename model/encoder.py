@@ -1,8 +1,10 @@
-"""The 2D semantic segmentation module: DeepLabv3+ (segmentation_models_pytorch) without its classifier.
+"""The 2D semantic segmentation module: DeepLabv3+ without its classifier.
 
 Each source RGB view (H, W divisible by 16) becomes a (C = 256, H/4, W/4) feature map: the output of the DeepLabv3+
 decoder, i.e. the penultimate layer of the segmentation network (paper Sec. 3.1). Input normalisation with the
-ImageNet mean/std happens here.
+ImageNet mean/std happens here. Backbones ``resnet18/34/50`` are segmentation_models_pytorch's DeepLabV3Plus;
+``deeplab-r50`` is the official ViewSeg encoder (detectron2's DeepLabV3+ with the deeplab stem,
+:mod:`viewseg.model.deeplab`), the one released checkpoints hold (:mod:`viewseg.model.official`).
 """
 
 from __future__ import annotations
@@ -26,6 +28,9 @@ IMAGE_MULTIPLE = 16
 #: The feature map's stride relative to the input image.
 FEATURE_STRIDE = 4
 
+#: The backbone name of the official ViewSeg encoder (:mod:`viewseg.model.deeplab`).
+DEEPLAB_R50 = "deeplab-r50"
+
 
 class SegmentationEncoder(nn.Module):
     """DeepLabv3+ on a ResNet backbone, returning the decoder's stride-4 feature map (segmentation head dropped)."""
@@ -33,11 +38,27 @@ class SegmentationEncoder(nn.Module):
     def __init__(self, backbone: str, feature_dim: int, weights: str | None = None):
         """
         Args:
-            backbone: smp encoder name (``resnet18``, ``resnet34``, ``resnet50``).
+            backbone: smp encoder name (``resnet18``, ``resnet34``, ``resnet50``) or ``deeplab-r50``.
             feature_dim: C, the decoder's output channels.
-            weights: None, ``"imagenet"`` or a local state-dict file (see :class:`~viewseg.model.ModelConfig`).
+            weights: None, ``"imagenet"`` (smp backbones only) or a local state-dict file (see
+                :class:`~viewseg.model.ModelConfig`).
         """
         super().__init__()
+        self.backbone = backbone
+        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
+        if backbone == DEEPLAB_R50:
+            if weights == "imagenet":
+                raise WeightsFileError(f"backbone {DEEPLAB_R50!r} has no ImageNet download; give a local state dict "
+                                       f"of its backbone (stem.*, res2.* ... res5.*) or convert a released ViewSeg "
+                                       f"checkpoint with viewseg-convert-official")
+            from viewseg.model.deeplab import DeepLabResNet50, DeepLabV3PlusDecoder
+
+            self.encoder = DeepLabResNet50()
+            self.decoder = DeepLabV3PlusDecoder(feature_dim)
+            if weights is not None:
+                load_backbone_weights(self.encoder, weights, backbone)
+            return
         import segmentation_models_pytorch as smp  # 5 s import: only when a model is built
 
         download = weights == "imagenet"
@@ -56,11 +77,8 @@ class SegmentationEncoder(nn.Module):
                 f"(Hugging Face Hub repo smp-hub/{backbone}.imagenet): {type(err).__name__}: {err}. If this machine is "
                 f"offline, save a torchvision {backbone} state dict to a file and set encoder_weights to its path."
             ) from err
-        self.backbone = backbone
         self.encoder = net.encoder
         self.decoder = net.decoder  # segmentation_head is dropped: we use the penultimate features
-        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
-        self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
         if weights is not None and not download:
             load_backbone_weights(self.encoder, weights, backbone)
 
@@ -72,13 +90,13 @@ class SegmentationEncoder(nn.Module):
                 f"source image height and width must be divisible by {IMAGE_MULTIPLE} (the DeepLabv3+ encoder's output "
                 f"stride), got {h}x{w} (H x W); resize or crop the source views, scaling the intrinsics to match"
             )
-        if self.training and images.shape[0] < 2:
+        if self.training and images.shape[0] < 2 and self.backbone != DEEPLAB_R50:
             raise ValueError(
                 "encoding needs at least 2 images (B * V >= 2) in training mode: DeepLabv3+'s ASPP image-pooling "
                 "branch has a BatchNorm over a 1x1 map; use model.eval() for a single view"
             )
         x = (images - self.mean) / self.std
-        return self.decoder(self.encoder(x))  # smp >= 0.5: decoder takes the encoder's list of features
+        return self.decoder(self.encoder(x))  # smp >= 0.5: a list of features; deeplab-r50: a dict
 
 
 class WeightsFileError(ValueError):
@@ -87,9 +105,14 @@ class WeightsFileError(ValueError):
     ``encoder_weights=imagenet`` when the download fails (offline machine, hub error)."""
 
 
-def _read_state_dict(path: Path) -> dict:
-    """The tensors of a ``.safetensors`` file or a ``torch.save`` file, read without running code from the file
-    (``torch.load(weights_only=True)``: tensors and plain containers only)."""
+#: What :func:`read_weights_file` tells the user to do with a file it refuses.
+RESAVE_ADVICE = "save a state dict of tensors (torch.save(model.state_dict(), FILE) or safetensors)"
+
+
+def read_weights_file(path: Path, advice: str = RESAVE_ADVICE):
+    """The content of a ``.safetensors`` file or a ``torch.save`` file, read without running code from the file
+    (``torch.load(weights_only=True)``: tensors and plain containers only). :class:`WeightsFileError` names the
+    file and why it cannot be read; a refused pickle's message ends with ``advice``."""
     if path.suffix == ".safetensors":
         from safetensors import SafetensorError
         from safetensors.torch import load_file
@@ -107,8 +130,8 @@ def _read_state_dict(path: Path) -> dict:
         rule = "weights are read as tensors only, nothing in the file is run"
         if called:
             raise WeightsFileError(
-                f"{path}: refused: the file is a pickle that calls {called.group(1)} when loaded ({rule}); save a "
-                f"state dict of tensors (torch.save(model.state_dict(), FILE) or safetensors)") from None
+                f"{path}: refused: the file is a pickle that calls {called.group(1)} when loaded ({rule}); "
+                f"{advice}") from None
         raise WeightsFileError(f"{path}: not a torch.save state dict of tensors: its pickle data is unreadable or "
                                f"holds other objects ({rule})") from None
     except Exception as err:  # noqa: BLE001 - torch.load's errors on a damaged file are of many types
@@ -131,7 +154,7 @@ def load_backbone_weights(encoder: nn.Module, path: str | os.PathLike, backbone:
             f"{path}: encoder_weights is neither null, 'imagenet' nor an existing file (expected a {backbone} "
             f"state dict)"
         )
-    state = _read_state_dict(path)
+    state = read_weights_file(path)
     if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
         raise WeightsFileError(f"{path}: expected a state dict (a dict of tensors), got {type(state).__name__}")
     if any(k.startswith("encoder.") for k in state):  # a whole smp model: keep its encoder
