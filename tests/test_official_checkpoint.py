@@ -364,3 +364,12 @@ def test_deeplab_backbone_has_no_imagenet_download():
 
     with pytest.raises(ValueError, match="'deeplab-r50' has not"):
         ModelConfig(backbone="deeplab-r50", encoder_weights="imagenet")
+
+
+def test_cli_help_explains_each_option():
+    from viewseg.train.official_cli import build_parser
+
+    text = build_parser().format_help()
+    for option in ("CKPT", "OUT", "--label-set", "--width", "--height", "--force", "weights_only=True"):
+        assert option in text
+    assert "viewseg-eval runs/official/replica.ckpt" in text  # the example kept as written

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
+import textwrap
 from pathlib import Path
 
 PROG = "viewseg-convert-official"
@@ -20,20 +21,24 @@ PROG = "viewseg-convert-official"
 OFFICIAL_SIZE = (1024, 768)
 
 
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Defaults in the option help; description and examples as written."""
+
+
 def build_parser() -> argparse.ArgumentParser:
     from viewseg.labelmaps import LABEL_SET_NAMES
 
     p = argparse.ArgumentParser(
         prog=PROG,
-        description="Convert a checkpoint of the official ViewSeg code (facebookresearch/viewseg: torch.save of "
+        description=textwrap.fill("Convert a checkpoint of the official ViewSeg code (facebookresearch/viewseg: torch.save of "
                     "{'model': state_dict, ...}, e.g. checkpoints/viewseg_replica_finetune/checkpoint.pth) into "
                     "this project's checkpoint format (safetensors + JSON metadata). The file is read with "
                     "torch.load(weights_only=True) only: nothing in it is run. Every tensor is mapped by a fixed "
                     "table (viewseg.model.official); an unknown, missing, wrongly shaped or non-finite tensor is an "
                     "error that lists the keys. The result evaluates with viewseg-eval and fine-tunes with "
-                    "viewseg-train --init-from.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-        epilog="example:\n  viewseg-convert-official checkpoints/viewseg_replica_finetune/checkpoint.pth "
+                    "viewseg-train --init-from.", 100),
+        formatter_class=_HelpFormatter,
+        epilog="examples:\n  viewseg-convert-official checkpoints/viewseg_replica_finetune/checkpoint.pth "
                "runs/official/replica.ckpt\n  viewseg-eval runs/official/replica.ckpt DATA/replica",
     )
     p.add_argument("checkpoint", type=Path, metavar="CKPT",
