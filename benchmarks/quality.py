@@ -17,7 +17,9 @@ The four findings, each as ``a - b`` over the test pairs with a paired percentil
 (:mod:`viewseg.eval.bootstrap`, 2000 resamples), its direction and whether the interval excludes 0:
 
 1. fine-tuned vs pre-trained only (clean cameras);
-2. noise-trained vs clean-trained, both with 10-deg source-camera noise;
+2. noise-trained vs clean-trained, both with 10-deg source-camera noise; and, as the paper's own noisy-camera
+   table compares (its supplement: the Hypersim model without fine-tuning vs fine-tuned on noisy Replica, both
+   tested with noise), noise-trained vs pre-trained only, both with 10-deg noise;
 3. ViewSeg (fine-tuned) vs CloudSeg;
 4. 4 source views vs 1 (the fine-tuned model given only the first source view of each pair).
 
@@ -41,6 +43,8 @@ from pathlib import Path
 FINDINGS = (
     ("finetune", "fine-tuned vs pre-trained only", "finetuned", "pretrained"),
     ("noise", "noise-trained vs clean-trained, at 10 deg noise", "noise10@10", "finetuned@10"),
+    ("noise-paper", "noise-trained vs pre-trained only, at 10 deg noise (the paper's noisy-camera table)",
+     "noise10@10", "pretrained@10"),
     ("cloudseg", "ViewSeg vs CloudSeg", "finetuned", "cloudseg"),
     ("views", "4 source views vs 1", "finetuned", "finetuned-1view"),
 )
@@ -239,6 +243,7 @@ def evaluate_all(ev: Evaluator) -> dict:
     """Every row of the benchmark: name -> EvalResult."""
     runs = ev.runs
     ev.viewseg("pretrained", runs["pretrain"])
+    ev.viewseg("pretrained@10", runs["pretrain"], 10.0)
     ev.viewseg("finetuned", runs["finetune"], save=ev.out / "predictions" / "finetuned")
     ev.viewseg("finetuned-1view", runs["finetune"], max_sources=1)
     for level in LEVELS[1:]:

@@ -28,25 +28,29 @@ def test_quality_benchmark_smoke(tmp_path, capsys):
     assert settings["seed"] == 3 and settings["test_rooms"] == ["synth_001"]
     assert settings["finetune_rooms"] == ["synth_000"] and settings["pretrain_rooms"] == ["synth_003"]
     rows = doc["rows"]
-    for name in ("pretrained", "finetuned", "finetuned-1view", "cloudseg", "oracle", "noise10@10", "finetuned@10"):
+    for name in ("pretrained", "pretrained@10", "finetuned", "finetuned-1view", "cloudseg", "oracle", "noise10@10",
+                 "finetuned@10"):
         assert rows[name]["num_pairs"] == 3, name
-    assert [f["finding"] for f in doc["findings"]] == ["finetune", "noise", "cloudseg", "views"]
+    assert [f["finding"] for f in doc["findings"]] == ["finetune", "noise", "noise-paper", "cloudseg", "views"]
     for f in doc["findings"]:
         m = f["miou"]
         assert m["low"] <= m["difference"] <= m["high"] or m["low"] == m["high"]
         assert m["num_pairs"] == 3 and m["num_resamples"] == 50
     text = (out / "results.md").read_text()
-    assert "4 source views vs 1" in text and "min wall time" in text
+    assert "4 source views vs 1" in text and "min wall time" in text and "paper's noisy-camera table" in text
+    noise_paper = doc["findings"][2]
+    assert (noise_paper["a"], noise_paper["b"]) == ("noise10@10", "pretrained@10")
     assert (out / "robustness.png").stat().st_size > 1000
     assert list((out / "figures").glob("*.png"))
     # rerun with two of the ablations: the benchmark's rows are reused (same findings), the ablation rows added
     quality.ABLATIONS = (quality.ABLATIONS[0], ("relu density", ["model.density_activation=relu"], True))
     assert quality.main(["--seed", "3", "--out", str(out), "--budget", "smoke", "--preset", "cpu-tiny",
-                         "--resamples", "50", "--ablations"]) == 0
+                         "--resamples", "50", "--ablations", "--ablation-steps", "3"]) == 0
     assert json.loads((out / "results.json").read_text())["findings"] == doc["findings"]
     abl = (out / "ablations.md").read_text()
     assert "| preset |" in abl and "| relu density |" in abl
     assert "relu" in (out / "runs" / "ablation-relu-density" / "config.yaml").read_text()
+    assert "3 steps each" in abl and "steps: 3\n" in (out / "runs" / "ablation-preset" / "config.yaml").read_text()
 
 
 def test_quality_ablations_only(tmp_path, monkeypatch):
