@@ -91,8 +91,12 @@ class Budget:
 
 
 BUDGETS = {
-    # about 50 minutes on the 2-core machine; 3 test rooms x 20 pairs
-    "full": Budget(6, 3, 3, 40, 320, 240, seg2d_steps=1500, pretrain_steps=800, finetune_steps=300,
+    # 3 test rooms x 20 pairs. 12 fine-tuning rooms, as the paper's 12 Replica training scenes: with the 2D network's
+    # 1500 steps unchanged, 12 instead of 3 raised the target-view oracle on the same 60 seed-0 test pairs from 22.2
+    # to 31.6 mIoU (+9.4 [+7.3, +10.7]) and CloudSeg from 13.1 to 20.2 (README, "Quality"). With 3 fine-tuning
+    # rooms the whole run took 59 min on the 2-core Sapphire Rapids VM (bf16 on AMX; 12 of them lost to a test run
+    # beside it); a CPU without AMX takes over twice as long (fp32 steps 2x, evaluation about 3x slower).
+    "full": Budget(6, 12, 3, 40, 320, 240, seg2d_steps=1500, pretrain_steps=800, finetune_steps=300,
                    test_pairs_per_room=20, eval_width=64, eval_height=48, figures=4, ablation_steps=300),
     # the test suite's run: tiny sizes, minutes
     "smoke": Budget(1, 1, 1, 12, 128, 96, seg2d_steps=2, pretrain_steps=2, finetune_steps=2,
@@ -122,11 +126,12 @@ def _num_rooms(seed: int, b: Budget) -> int:
 
 
 def _rooms(out: Path, b: Budget) -> tuple[list[str], list[str], list[str]]:
-    """(pre-training, fine-tuning, test) room names, from the generator's index ``scenes/scenes.json``."""
+    """(pre-training, fine-tuning, test) room names, from the generator's index ``scenes/scenes.json``: the test
+    rooms are the first target-domain rooms, so that they do not depend on the number of fine-tuning rooms."""
     records = json.loads((out / "scenes" / "scenes.json").read_text())["scenes"]
     src = [r["name"] for r in records if r["room_type"] in SOURCE_TYPES][:b.pretrain_rooms]
     tgt = [r["name"] for r in records if r["room_type"] in TARGET_TYPES]
-    return src, tgt[:b.finetune_rooms], tgt[b.finetune_rooms:b.finetune_rooms + b.test_rooms]
+    return src, tgt[b.test_rooms:b.test_rooms + b.finetune_rooms], tgt[:b.test_rooms]
 
 
 def prepare_data(out: Path, seed: int, b: Budget, log) -> None:
@@ -136,7 +141,8 @@ def prepare_data(out: Path, seed: int, b: Budget, log) -> None:
             (out / "scenes" / f"synth_{i:03d}").is_dir() for i in range(n)):
         _run([_bin("viewseg-synth"), "--out", str(out / "scenes"), "--num-scenes", str(n), "--seed", str(seed),
               "--quiet"], log)
-    _run([_bin("viewseg-render"), str(out / "scenes"), "--out", str(out / "dataset"), "--width", str(b.render_width),
+    used = [str(out / "scenes" / name) for rooms in _rooms(out, b) for name in rooms]  # not the unused rooms
+    _run([_bin("viewseg-render"), *used, "--out", str(out / "dataset"), "--width", str(b.render_width),
           "--height", str(b.render_height), "--views", str(b.views), "--workers", "2"], log)
 
 
@@ -354,7 +360,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="seed of the generated rooms (any integer; default 0)")
     ap.add_argument("--out", type=Path, default=None, help="output folder (default outputs/quality/seed<S>)")
     ap.add_argument("--budget", choices=sorted(BUDGETS), default="full",
-                    help="sizes: full (the benchmark, about an hour on 2 cores) or smoke (tests)")
+                    help="sizes: full (the benchmark, about an hour on 2 cores with AMX, over two without) or smoke "
+                         "(tests)")
     ap.add_argument("--preset", default="cpu-quality", help="training preset of the ViewSeg runs")
     ap.add_argument("--resamples", type=int, default=2000, help="bootstrap resamples per interval")
     ap.add_argument("--ablations", action="store_true",

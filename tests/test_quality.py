@@ -23,10 +23,12 @@ def test_quality_benchmark_smoke(tmp_path, capsys):
     assert quality.main(["--seed", "3", "--out", str(out), "--budget", "smoke", "--preset", "cpu-tiny",
                          "--resamples", "50"]) == 0
     doc = json.loads((out / "results.json").read_text())
-    # seed 3 cycles the room types from kitchen: rooms 0-2 are the target domain's, room 3 a bedroom
+    # seed 3 cycles the room types from kitchen: rooms 0-2 are the target domain's (test rooms first), room 3 a
+    # bedroom; room 2 is generated but not rendered (unused)
     settings = doc["settings"]
-    assert settings["seed"] == 3 and settings["test_rooms"] == ["synth_001"]
-    assert settings["finetune_rooms"] == ["synth_000"] and settings["pretrain_rooms"] == ["synth_003"]
+    assert settings["seed"] == 3 and settings["test_rooms"] == ["synth_000"]
+    assert settings["finetune_rooms"] == ["synth_001"] and settings["pretrain_rooms"] == ["synth_003"]
+    assert (out / "scenes" / "synth_002").is_dir() and not (out / "dataset" / "synth_002").exists()
     rows = doc["rows"]
     for name in ("pretrained", "pretrained@10", "finetuned", "finetuned-1view", "cloudseg", "oracle", "noise10@10",
                  "finetuned@10"):
