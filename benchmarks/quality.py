@@ -95,7 +95,7 @@ BUDGETS = {
     # 1500 steps unchanged, 12 instead of 3 raised the target-view oracle on the same 60 seed-0 test pairs from 22.2
     # to 31.6 mIoU (+9.4 [+7.3, +10.7]) and CloudSeg from 13.1 to 20.2 (README, "Quality"). With 3 fine-tuning
     # rooms the whole run took 59 min on the 2-core Sapphire Rapids VM (bf16 on AMX; 12 of them lost to a test run
-    # beside it); a CPU without AMX takes over twice as long (fp32 steps 2x, evaluation about 3x slower).
+    # beside it); a CPU without AMX takes over twice as long (fp32 steps 2x slower; evaluation 6 s per pair there).
     "full": Budget(6, 12, 3, 40, 320, 240, seg2d_steps=1500, pretrain_steps=800, finetune_steps=300,
                    test_pairs_per_room=20, eval_width=64, eval_height=48, figures=4, ablation_steps=300),
     # the test suite's run: tiny sizes, minutes
