@@ -360,8 +360,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="seed of the generated rooms (any integer; default 0)")
     ap.add_argument("--out", type=Path, default=None, help="output folder (default outputs/quality/seed<S>)")
     ap.add_argument("--budget", choices=sorted(BUDGETS), default="full",
-                    help="sizes: full (the benchmark, about an hour on 2 cores with AMX, an estimated 3.5 h without) or smoke "
-                         "(tests)")
+                    help="sizes: full (the benchmark, about an hour on 2 cores with AMX, an estimated 3.5 h "
+                         "without) or smoke (tests)")
     ap.add_argument("--preset", default="cpu-quality", help="training preset of the ViewSeg runs")
     ap.add_argument("--resamples", type=int, default=2000, help="bootstrap resamples per interval")
     ap.add_argument("--ablations", action="store_true",
