@@ -177,7 +177,8 @@ def train_all(out: Path, b: Budget, preset: str, log) -> dict[str, Path]:
 
 class Evaluator:
     """Evaluations on the test rooms' first ``test_pairs_per_room`` pairs each, kept in ``eval/<name>.npz`` (the
-    per-pair counts) + ``eval/<name>.json`` (the metrics) and reused on a rerun."""
+    per-pair counts) + ``eval/<name>.json`` (the metrics and what they were made from) and reused on a rerun that
+    evaluates the same checkpoint file the same way."""
 
     def __init__(self, out: Path, b: Budget, runs: dict[str, Path], log):
         from viewseg.model import prepare_device
@@ -201,22 +202,38 @@ class Evaluator:
         ds.items = keep
         return ds
 
-    def row(self, name: str, make):
-        """The EvalResult of ``make() -> (EvalResult, stuff_ids)``, or the saved one."""
+    def key(self, run: Path, **options) -> dict:
+        """What an evaluation row depends on: the checkpoint file (path, size and modification time, so a retrained
+        or resumed run is evaluated again), the test pairs and the row's options."""
+        from viewseg.model.checkpoint import resolve_checkpoint
+
+        ckpt = resolve_checkpoint(run)
+        st = ckpt.stat()
+        b = self.b
+        return {"checkpoint": str(ckpt.resolve()), "bytes": st.st_size, "mtime_ns": st.st_mtime_ns,
+                "test_rooms": _rooms(self.out, b)[2], "pairs_per_room": b.test_pairs_per_room,
+                "size": [b.eval_width, b.eval_height], **options}
+
+    def row(self, name: str, make, key: dict):
+        """The EvalResult of ``make() -> (EvalResult, stuff_ids)``, or the saved one if it was made with the same
+        ``key`` (:meth:`key`)."""
         from viewseg.core.io import write_json
         from viewseg.eval.bootstrap import load_pairs, save_pairs
         from viewseg.eval.evaluate import EvalResult
 
         path, meta = self.out / "eval" / f"{name}.npz", self.out / "eval" / f"{name}.json"
-        if path.is_file() and meta.is_file():
-            doc = json.loads(meta.read_text())
+        doc = json.loads(meta.read_text()) if path.is_file() and meta.is_file() else None
+        if doc is not None and doc.get("key") != key:
+            self.log(f"{name}: the saved evaluation is of another checkpoint or settings; evaluating again")
+            doc = None
+        if doc is not None:
             res = EvalResult.from_dict(doc)
             res.per_pair = load_pairs(path, stuff_ids=doc["stuff_ids"])
         else:
             res, stuff = make()
             path.parent.mkdir(parents=True, exist_ok=True)
             save_pairs(path, res.per_pair)
-            write_json(meta, {**res.to_dict(), "stuff_ids": sorted(stuff)})
+            write_json(meta, {**res.to_dict(), "stuff_ids": sorted(stuff), "key": key})
         self.results[name] = res
         self.log(f"{name}: mIoU {res.semantic.miou:.2f}, IoU^T {res.semantic.iou_things:.2f}, "
                  f"depth L1 {res.depth.l1:.3f} m ({res.num_pairs} pairs)")
@@ -231,7 +248,7 @@ class Evaluator:
             ds = self.dataset(cfg, max_sources)
             noise = CameraNoise(rotation_deg=noise_deg) if noise_deg > 0 else None
             return evaluate(model, ds, noise, save_dir=save, progress=False), ds.label_set.stuff_ids
-        return self.row(name, make)
+        return self.row(name, make, self.key(run, noise_deg=noise_deg, max_sources=max_sources))
 
     def baseline(self, variant: str):
         from viewseg.eval.baselines import evaluate_baselines
@@ -242,7 +259,7 @@ class Evaluator:
             ds = self.dataset(cfg)
             res = evaluate_baselines(self.runs["seg2d"], ds, [variant], progress=False)[variant]
             return res, ds.label_set.stuff_ids
-        return self.row(variant, make)
+        return self.row(variant, make, self.key(self.runs["seg2d"], baseline=variant))
 
 
 def evaluate_all(ev: Evaluator) -> dict:
@@ -273,7 +290,8 @@ def run_ablations(ev: Evaluator, preset: str, num_resamples: int, seed: int) -> 
     pre = _rooms(out, b)[0]
     rows = {}
     for name, sets, init in ABLATIONS:
-        slug = "ablation-" + "".join(c if c.isalnum() else "-" for c in name).strip("-")
+        # the step count is in the name: a rerun with other --ablation-steps trains afresh, not on from these
+        slug = f"ablation{b.ablation_steps}-" + "".join(c if c.isalnum() else "-" for c in name).strip("-")
         cmd = [_bin("viewseg-train"), "--data", str(out / "dataset"), "--preset", preset, "--no-progress",
                "--resume", "--scenes", *pre, "--out", str(out / "runs" / slug), "--steps", str(b.ablation_steps)]
         if init:

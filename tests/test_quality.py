@@ -2,6 +2,7 @@
 
 import importlib.util
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -44,15 +45,22 @@ def test_quality_benchmark_smoke(tmp_path, capsys):
     assert (noise_paper["a"], noise_paper["b"]) == ("noise10@10", "pretrained@10")
     assert (out / "robustness.png").stat().st_size > 1000
     assert list((out / "figures").glob("*.png"))
-    # rerun with two of the ablations: the benchmark's rows are reused (same findings), the ablation rows added
+    # rerun with two of the ablations: the benchmark's rows are reused (same findings), except those of a checkpoint
+    # file that changed since (here: touched), the ablation rows added
+    ckpt = out / "runs" / "pretrain" / "checkpoints" / "last.ckpt"
+    os.utime(ckpt, ns=(ckpt.stat().st_atime_ns, ckpt.stat().st_mtime_ns + 10**9))
+    capsys.readouterr()
     quality.ABLATIONS = (quality.ABLATIONS[0], ("relu density", ["model.density_activation=relu"], True))
     assert quality.main(["--seed", "3", "--out", str(out), "--budget", "smoke", "--preset", "cpu-tiny",
                          "--resamples", "50", "--ablations", "--ablation-steps", "3"]) == 0
     assert json.loads((out / "results.json").read_text())["findings"] == doc["findings"]
+    again = capsys.readouterr().out
+    assert "pretrained: the saved evaluation is of another checkpoint" in again
+    assert "pretrained@10: the saved evaluation is of another" in again and "finetuned: the saved" not in again
     abl = (out / "ablations.md").read_text()
     assert "| preset |" in abl and "| relu density |" in abl
-    assert "relu" in (out / "runs" / "ablation-relu-density" / "config.yaml").read_text()
-    assert "3 steps each" in abl and "steps: 3\n" in (out / "runs" / "ablation-preset" / "config.yaml").read_text()
+    assert "relu" in (out / "runs" / "ablation3-relu-density" / "config.yaml").read_text()
+    assert "3 steps each" in abl and "steps: 3\n" in (out / "runs" / "ablation3-preset" / "config.yaml").read_text()
 
 
 def test_quality_ablations_only(tmp_path, monkeypatch):
@@ -65,4 +73,4 @@ def test_quality_ablations_only(tmp_path, monkeypatch):
     assert not (out / "results.json").exists() and not (out / "runs" / "pretrain").exists()
     abl = (out / "ablations.md").read_text()
     assert "| constant lr |" in abl and "data, 2D network and ablations" in abl
-    assert "constant" in (out / "runs" / "ablation-constant-lr" / "config.yaml").read_text()
+    assert "constant" in (out / "runs" / "ablation2-constant-lr" / "config.yaml").read_text()
