@@ -36,7 +36,7 @@ from viewseg.core.config import (ConfigError, apply_overrides, config_from_yaml,
                                  field_docs)
 from viewseg.train.config import TrainConfig, run_config_from_yaml, validate
 from viewseg.train.batches import ResumableSampler
-from viewseg.train.trainer import camera_noise, make_optimizer, noisy_sources
+from viewseg.train.trainer import _changed_settings, camera_noise, make_optimizer, noisy_sources
 from viewseg.trajectories.noise import CameraNoise, max_rotation_deg, perturb_sources
 from viewseg.core.camera import Intrinsics, project_points
 from viewseg.core.rotations import rotation_angle_deg
@@ -338,6 +338,13 @@ def resumed_runs(tiny_dataset_dir, tmp_path_factory):
     assert train_main([*common, "--out", str(root / "split"), "--steps", "2"]) == 0
     assert train_main([*common, "--out", str(root / "split"), "--steps", "4", "--resume"]) == 0
     return root / "straight", root / "split"
+
+
+def test_resume_names_the_settings_that_changed():
+    saved = {"data": {"width": 64, "camera_noise_deg": 0.0}, "optim": {"steps": 2, "lr": 1e-3}}
+    now = {"data": {"width": 64, "camera_noise_deg": 10.0}, "optim": {"steps": 4, "lr": 1e-3}, "model": {"x": 1}}
+    assert _changed_settings(saved, now) == ["data.camera_noise_deg 0.0 -> 10.0", "optim.steps 2 -> 4"]
+    assert _changed_settings(saved, saved) == []
 
 
 def test_resume_is_bitwise_identical(resumed_runs):

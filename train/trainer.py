@@ -268,6 +268,17 @@ def train(cfg: TrainConfig, resume: bool = False, init_from: str | Path | None =
             dist.destroy_process_group()
 
 
+def _changed_settings(saved: dict, now: dict) -> list[str]:
+    """``section.field old -> new`` for every data / optim field of ``now`` that differs from the checkpoint's
+    ``saved`` config (model fields must match: the caller refuses those)."""
+    out = []
+    for section in ("data", "optim"):
+        old_s, new_s = saved.get(section, {}), now.get(section, {})
+        out += [f"{section}.{k} {old_s.get(k)!r} -> {v!r}" for k, v in new_s.items()
+                if k in old_s and old_s[k] != v]
+    return out
+
+
 def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_from, progress: bool,
            log: Callable[[str], None]) -> TrainResult:
     from tqdm import tqdm
@@ -315,6 +326,11 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
             rng = rng or state.rng[0]
         ckpt_io.restore_rng(*rng)
         log(f"resumed {last_path} at step {step}" + (f" (--init-from {init_from} ignored)" if init_from else ""))
+        changed = _changed_settings(state.config, dataclasses.asdict(cfg))
+        if changed:
+            spans = o.lr_schedule == "cosine" and any(c.startswith("optim.steps ") for c in changed)
+            log("resume: settings differ from the checkpoint's (" + ", ".join(changed) + "); the steps from here on "
+                "use the new ones" + ("; the cosine learning rate now spans the new optim.steps" if spans else ""))
     else:
         if init_from is not None:
             ckpt_io.load_for_finetune(model, ckpt_io.load_checkpoint(init_from), log)
