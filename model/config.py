@@ -16,6 +16,17 @@ BACKBONES = ("resnet18", "resnet34", "resnet50", "deeplab-r50")
 DENSITY_ACTIVATIONS = ("relu", "softplus")
 
 
+def weights_problem(backbone: str, weights: str | None) -> str | None:
+    """Why encoder ``weights`` cannot be had for ``backbone``, or None: ``imagenet`` is a segmentation_models_pytorch
+    download, which ``deeplab-r50`` has not. Checked by :class:`ModelConfig` and by the encoder itself (for direct
+    construction)."""
+    if backbone == "deeplab-r50" and weights == "imagenet":
+        return ("encoder_weights 'imagenet' is a segmentation_models_pytorch download, which backbone 'deeplab-r50' "
+                "has not: give a local state dict of its backbone (stem.*, res2.* ... res5.*), convert a released "
+                "ViewSeg checkpoint with viewseg-convert-official, or None")
+    return None
+
+
 @dataclass
 class ModelConfig:
     """ViewSeg: DeepLabv3+ encoder, PixelNeRF-style ResnetFC implicit function, NeRF volume rendering."""
@@ -99,9 +110,9 @@ class ModelConfig:
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
             raise ValueError(f"backbone must be one of {BACKBONES}, got {self.backbone!r}")
-        if self.backbone == "deeplab-r50" and self.encoder_weights == "imagenet":
-            raise ValueError("encoder_weights 'imagenet' is a segmentation_models_pytorch download, which backbone "
-                             "'deeplab-r50' has not: give a local state dict file or None")
+        problem = weights_problem(self.backbone, self.encoder_weights)
+        if problem:
+            raise ValueError(problem)
         for name in ("num_classes", "feature_dim", "hidden", "n_coarse"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")

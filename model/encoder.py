@@ -18,6 +18,8 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from viewseg.model.config import weights_problem
+
 #: ImageNet statistics (RGB, images in [0, 1]) used by every torchvision / smp backbone.
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -48,10 +50,9 @@ class SegmentationEncoder(nn.Module):
         self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
         if backbone == DEEPLAB_R50:
-            if weights == "imagenet":
-                raise WeightsFileError(f"backbone {DEEPLAB_R50!r} has no ImageNet download; give a local state dict "
-                                       f"of its backbone (stem.*, res2.* ... res5.*) or convert a released ViewSeg "
-                                       f"checkpoint with viewseg-convert-official")
+            problem = weights_problem(backbone, weights)
+            if problem:
+                raise WeightsFileError(problem)
             from viewseg.model.deeplab import DeepLabResNet50, DeepLabV3PlusDecoder
 
             self.encoder = DeepLabResNet50()

@@ -362,8 +362,12 @@ def test_cli_refuses_bad_files_with_one_line(tmp_path, capsys):
 def test_deeplab_backbone_has_no_imagenet_download():
     from viewseg.model import ModelConfig
 
+    from viewseg.model.encoder import SegmentationEncoder, WeightsFileError
+
     with pytest.raises(ValueError, match="'deeplab-r50' has not"):
         ModelConfig(backbone="deeplab-r50", encoder_weights="imagenet")
+    with pytest.raises(WeightsFileError, match="'deeplab-r50' has not"):  # built directly, without a config
+        SegmentationEncoder("deeplab-r50", 64, weights="imagenet")
 
 
 def test_cli_help_explains_each_option():
