@@ -2,21 +2,14 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+from viewseg.core.io import FileFormatError
 
 
-class SceneFormatError(ValueError):
+class SceneFormatError(FileFormatError):
     """A scene file is missing, malformed or inconsistent.
 
     The message always names the file and the problem, e.g.
     ``room_0/habitat/mesh_semantic.ply: face 12 has vertex index 99 but the mesh has 40 vertices``.
-    Picklable (it crosses from a render worker process to the parent).
+    Picklable (it crosses from a render worker process to the parent), with ``path`` and ``problem`` as
+    :class:`~viewseg.core.io.FileFormatError`, of which it is the scenes stage's kind.
     """
-
-    def __init__(self, path: str | Path, problem: str):
-        self.path = Path(path)
-        self.problem = problem
-        super().__init__(f"{self.path}: {problem}")
-
-    def __reduce__(self):  # the default would call SceneFormatError(message) and fail: __init__ takes two args
-        return type(self), (self.path, self.problem)
