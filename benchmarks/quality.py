@@ -11,7 +11,8 @@ and depth, the target-view oracle), pre-trains ViewSeg (encoder initialised from
 the 2D network), fine-tunes it on the fine-tuning rooms with exact and with 10-deg noisy source cameras, and
 evaluates everything on the test rooms' pairs at the same resolution with the same metrics
 (:func:`viewseg.eval.evaluate.evaluate`). Every step is resumable: rerunning the command skips what is done (the
-trainers resume their checkpoints, evaluations are kept in ``eval/*.npz``).
+trainers resume their checkpoints, evaluations are kept in ``eval/*.npz`` and reused while their checkpoint file
+and settings are unchanged).
 
 The four findings, each as ``a - b`` over the test pairs with a paired percentile-bootstrap 95% interval
 (:mod:`viewseg.eval.bootstrap`, 2000 resamples), its direction and whether the interval excludes 0:
