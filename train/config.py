@@ -188,7 +188,8 @@ CPU_QUALITY = TrainConfig(
   same cost (the rooms are small; 24 stratified samples over 0.1-20 m still bracket every surface for the fine
   pass);
 * 50 warm-up steps, then a cosine decay to 0.1 x lr: the fresh implicit function on top of a pretrained encoder
-  diverges less early and settles at the end of short runs.
+  diverges less early and settles at the end of short runs. Measured at 300 pre-training steps (README,
+  "Ablations of cpu-quality"): a trade, not a clear win: constant lr gave +0.89 mIoU and +0.078 m depth L1.
 
 Without ``--init-encoder-from`` the frozen batch norms hold a random encoder's 0 / 1 statistics: use cpu-small."""
 
