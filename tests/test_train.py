@@ -345,6 +345,21 @@ def test_resume_names_the_settings_that_changed():
     now = {"data": {"width": 64, "camera_noise_deg": 10.0}, "optim": {"steps": 4, "lr": 1e-3}, "model": {"x": 1}}
     assert _changed_settings(saved, now) == ["data.camera_noise_deg 0.0 -> 10.0", "optim.steps 2 -> 4"]
     assert _changed_settings(saved, saved) == []
+    # model settings must match exactly: a field only one side has is listed too
+    old_model, new_model = {"model": {"a": 1, "gone": 2}}, {"model": {"a": 3, "new": 4}}
+    assert _changed_settings(old_model, new_model, ("model",)) == ["model.a 1 -> 3"]
+    assert _changed_settings(old_model, new_model, ("model",), absent_differs=True) == [
+        "model.a 1 -> 3", "model.new <absent> -> 4", "model.gone 2 -> <absent>"]
+
+
+def test_resume_refuses_other_model_settings(resumed_runs, tiny_dataset_dir, capsys):
+    split = resumed_runs[1]
+    before = (split / "checkpoints" / "last.ckpt").stat().st_mtime_ns
+    rc = train_main(["--data", str(tiny_dataset_dir), "--out", str(split), "--preset", "cpu-tiny", "--no-progress",
+                     *ONE_THREAD, "--steps", "6", "--resume", "--set", "model.density_activation=softplus"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "other model settings (model.density_activation 'relu' -> 'softplus')" in err, err
+    assert (split / "checkpoints" / "last.ckpt").stat().st_mtime_ns == before  # nothing written
 
 
 def test_resume_is_bitwise_identical(resumed_runs):

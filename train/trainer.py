@@ -268,14 +268,25 @@ def train(cfg: TrainConfig, resume: bool = False, init_from: str | Path | None =
             dist.destroy_process_group()
 
 
-def _changed_settings(saved: dict, now: dict) -> list[str]:
-    """``section.field old -> new`` for every data / optim field of ``now`` that differs from the checkpoint's
-    ``saved`` config (model fields must match: the caller refuses those)."""
+def _changed_settings(saved: dict, now: dict, sections=("data", "optim"), absent_differs: bool = False) -> list[str]:
+    """``section.field old -> new`` for every field of the ``sections`` of config ``now`` that differs from the
+    checkpoint's ``saved`` config (both as ``dataclasses.asdict``).
+
+    A field that only one of them has is skipped (a checkpoint from before the field existed), unless
+    ``absent_differs``: then it is listed, its missing side shown as ``<absent>`` (used for the model settings,
+    which must match exactly).
+    """
     out = []
-    for section in ("data", "optim"):
+    for section in sections:
         old_s, new_s = saved.get(section, {}), now.get(section, {})
-        out += [f"{section}.{k} {old_s.get(k)!r} -> {v!r}" for k, v in new_s.items()
-                if k in old_s and old_s[k] != v]
+        keys = list(new_s) + ([k for k in old_s if k not in new_s] if absent_differs else [])
+        for k in keys:
+            if k in old_s and k in new_s:
+                if old_s[k] != new_s[k]:
+                    out.append(f"{section}.{k} {old_s[k]!r} -> {new_s[k]!r}")
+            elif absent_differs:
+                old, new = (repr(d[k]) if k in d else "<absent>" for d in (old_s, new_s))
+                out.append(f"{section}.{k} {old} -> {new}")
     return out
 
 
@@ -293,9 +304,11 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
     state = ckpt_io.load_checkpoint(last_path) if resume and last_path.exists() else None
     if resume and state is None:
         log(f"resume: no checkpoint in {run_dir / 'checkpoints'}, starting from step 0")
-    if state is not None and state.config.get("model") != dataclasses.asdict(cfg.model):
-        diff = [k for k, v in dataclasses.asdict(cfg.model).items() if state.config.get("model", {}).get(k) != v]
-        raise RunFolderError(f"{last_path}: was trained with other model settings ({', '.join(diff)})")
+    model_diff = [] if state is None else _changed_settings(state.config, dataclasses.asdict(cfg), ("model",),
+                                                             absent_differs=True)
+    if model_diff:
+        raise RunFolderError(f"{last_path}: was trained with other model settings ({', '.join(model_diff)}); "
+                             f"resume with the same ones, or start a new run with --init-from")
 
     if state is not None and state.config.get("method", "viewseg") != cfg.method:
         raise RunFolderError(f"{last_path}: is a {state.config.get('method', 'viewseg')!r} run, not {cfg.method!r}")
