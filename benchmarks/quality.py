@@ -61,8 +61,8 @@ TARGET_TYPES = ("kitchen", "dining_room", "bathroom")
 #: overrides, whether the encoder starts from the 2D network).
 ABLATIONS = (
     ("preset", [], True),
-    ("no encoder init (BN not frozen)", ["model.freeze_encoder_bn=false"], False),
-    ("batch norm not frozen", ["model.freeze_encoder_bn=false"], True),
+    ("no encoder init", [], False),
+    ("batch norm frozen", ["model.freeze_encoder_bn=true"], True),
     ("relu density", ["model.density_activation=relu"], True),
     ("constant lr", ["optim.warmup_steps=0", "optim.lr_schedule=constant"], True),
     ("256 rays, 32+32 samples", ["data.rays_per_image=256", "model.n_coarse=32", "model.n_fine=32"], True),

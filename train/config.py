@@ -171,7 +171,7 @@ CPU_SMALL = TrainConfig(
 
 CPU_QUALITY = TrainConfig(
     model=ModelConfig(backbone="resnet34", num_classes=41, n_coarse=24, n_fine=24, density_activation="softplus",
-                      freeze_encoder_bn=True),
+                      freeze_encoder_bn=False),
     data=DataConfig(width=128, height=96, rays_per_image=512, source_rays_per_image=64),
     optim=OptimConfig(lr=5e-4, steps=2000, warmup_steps=50, lr_schedule="cosine", final_lr_ratio=0.1,
                       log_every=10, checkpoint_every=100, keep_every=0, preview_every=500),
@@ -180,18 +180,21 @@ CPU_QUALITY = TrainConfig(
 """cpu-small changed to learn within a CPU budget (benchmarks/quality.py; the ablations in the README):
 
 * start the encoder from a 2D segmentation run (``--init-encoder-from RUN`` of ``viewseg-train-2d``; the paper's
-  DeepLabv3+ is pretrained on ADE20k, which cannot be downloaded here), and keep its batch norms frozen
-  (``freeze_encoder_bn``): at batch size 1 x 4 views the batch statistics are noisy, and the 2D run's statistics
-  fit the rendered rooms;
-* softplus densities: with relu, rays whose raw densities all start negative render nothing and get no gradient;
-* 512 target rays with 24 + 24 samples instead of 256 with 32 + 32: more supervised pixels per step at about the
-  same cost (the rooms are small; 24 stratified samples over 0.1-20 m still bracket every surface for the fine
-  pass);
+  DeepLabv3+ is pretrained on ADE20k, which cannot be downloaded here), and keep training its batch norms
+  (``freeze_encoder_bn`` off, unlike the official code at batch size 1). Measured at 300 pre-training steps
+  (README, "Ablations of cpu-quality"): freezing them cost 2.19 mIoU [1.62, 2.84] and IoU^T 17.7 -> 3.9, with depth
+  unchanged (the 4 source views of a step are the batch norms' batch);
+* softplus densities: with relu, rays whose raw densities all start negative render nothing and get no gradient
+  (relu measured at 300 steps: -0.28 mIoU [-0.56, -0.03], +0.24 m depth L1);
+* 512 target rays with 24 + 24 samples instead of 256 with 32 + 32: more supervised pixels per step (the rooms are
+  small; 24 stratified samples over 0.1-20 m still bracket every surface for the fine pass). Measured at 300 steps:
+  +0.17 mIoU [0.06, 0.27], depth unchanged, for about 20% more time per step;
 * 50 warm-up steps, then a cosine decay to 0.1 x lr: the fresh implicit function on top of a pretrained encoder
   diverges less early and settles at the end of short runs. Measured at 300 pre-training steps (README,
   "Ablations of cpu-quality"): a trade, not a clear win: constant lr gave +0.89 mIoU and +0.078 m depth L1.
 
-Without ``--init-encoder-from`` the frozen batch norms hold a random encoder's 0 / 1 statistics: use cpu-small."""
+Without ``--init-encoder-from`` the encoder starts from random weights: 2.74 mIoU and 0.27 m depth L1 worse at 300
+steps (the same ablations, both runs with batch norms trained)."""
 
 PAPER = TrainConfig(
     model=ModelConfig(backbone="resnet50", num_classes=41, n_coarse=64, n_fine=64),
@@ -255,8 +258,8 @@ PRESETS: dict[str, TrainConfig] = {"cpu-tiny": CPU_TINY, "cpu-small": CPU_SMALL,
 PRESET_HELP: dict[str, str] = {
     "cpu-tiny": "tests / smoke runs: resnet18, 64x48, 64 rays + 4x16 source rays, 8+8 samples, 4 steps",
     "cpu-small": "demo on 2 CPU cores: resnet34, 128x96, 256 rays + 4x64 source rays, 32+32 samples, 2000 steps",
-    "cpu-quality": "cpu-small made to learn: 512 rays, 24+24 samples, softplus density, frozen encoder BN "
-                   "(use with --init-encoder-from a viewseg-train-2d run), warm-up + cosine lr",
+    "cpu-quality": "cpu-small made to learn: 512 rays, 24+24 samples, softplus density, "
+                   "--init-encoder-from a viewseg-train-2d run, warm-up + cosine lr",
     "paper": "the paper on GPUs: resnet50, 1024x768, 1024 rays + 4x256 source rays, 64+64 samples, batch 1/GPU",
     "seg2d": "the baselines' 2D network (method seg2d): resnet34, 128x96 views, batch 8, 300 steps",
 }
