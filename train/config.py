@@ -188,7 +188,7 @@ CPU_QUALITY = TrainConfig(
   (relu measured at 300 steps: -0.28 mIoU [-0.56, -0.03], +0.24 m depth L1);
 * 512 target rays with 24 + 24 samples instead of 256 with 32 + 32: more supervised pixels per step (the rooms are
   small; 24 stratified samples over 0.1-20 m still bracket every surface for the fine pass). Measured at 300 steps:
-  +0.17 mIoU [0.06, 0.27], depth unchanged, for about 20% more time per step;
+  +0.17 mIoU [0.06, 0.27], depth unchanged, for 15-30% more time per step;
 * 50 warm-up steps, then a cosine decay to 0.1 x lr: the fresh implicit function on top of a pretrained encoder
   diverges less early and settles at the end of short runs. Measured at 300 pre-training steps (README,
   "Ablations of cpu-quality"): a trade, not a clear win: constant lr gave +0.89 mIoU and +0.078 m depth L1.
