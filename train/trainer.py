@@ -268,6 +268,16 @@ def train(cfg: TrainConfig, resume: bool = False, init_from: str | Path | None =
             dist.destroy_process_group()
 
 
+class _Absent:
+    """A config field one side lacks, as :func:`_changed_settings` prints it."""
+
+    def __repr__(self) -> str:
+        return "<absent>"
+
+
+_ABSENT = _Absent()
+
+
 def _changed_settings(saved: dict, now: dict, sections=("data", "optim"), absent_differs: bool = False) -> list[str]:
     """``section.field old -> new`` for every field of the ``sections`` of config ``now`` that differs from the
     checkpoint's ``saved`` config (both as ``dataclasses.asdict``).
@@ -279,14 +289,10 @@ def _changed_settings(saved: dict, now: dict, sections=("data", "optim"), absent
     out = []
     for section in sections:
         old_s, new_s = saved.get(section, {}), now.get(section, {})
-        keys = list(new_s) + ([k for k in old_s if k not in new_s] if absent_differs else [])
-        for k in keys:
-            if k in old_s and k in new_s:
-                if old_s[k] != new_s[k]:
-                    out.append(f"{section}.{k} {old_s[k]!r} -> {new_s[k]!r}")
-            elif absent_differs:
-                old, new = (repr(d[k]) if k in d else "<absent>" for d in (old_s, new_s))
-                out.append(f"{section}.{k} {old} -> {new}")
+        for k in [*new_s, *(k for k in old_s if k not in new_s)]:
+            old, new = old_s.get(k, _ABSENT), new_s.get(k, _ABSENT)
+            if old != new and (absent_differs or (old is not _ABSENT and new is not _ABSENT)):
+                out.append(f"{section}.{k} {old!r} -> {new!r}")
     return out
 
 
@@ -304,8 +310,8 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
     state = ckpt_io.load_checkpoint(last_path) if resume and last_path.exists() else None
     if resume and state is None:
         log(f"resume: no checkpoint in {run_dir / 'checkpoints'}, starting from step 0")
-    model_diff = [] if state is None else _changed_settings(state.config, dataclasses.asdict(cfg), ("model",),
-                                                             absent_differs=True)
+    cfg_dict = dataclasses.asdict(cfg)
+    model_diff = [] if state is None else _changed_settings(state.config, cfg_dict, ("model",), absent_differs=True)
     if model_diff:
         raise RunFolderError(f"{last_path}: was trained with other model settings ({', '.join(model_diff)}); "
                              f"resume with the same ones, or start a new run with --init-from")
@@ -339,7 +345,7 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
             rng = rng or state.rng[0]
         ckpt_io.restore_rng(*rng)
         log(f"resumed {last_path} at step {step}" + (f" (--init-from {init_from} ignored)" if init_from else ""))
-        changed = _changed_settings(state.config, dataclasses.asdict(cfg))
+        changed = _changed_settings(state.config, cfg_dict)
         if changed:
             spans = o.lr_schedule == "cosine" and any(c.startswith("optim.steps ") for c in changed)
             log("resume: settings differ from the checkpoint's (" + ", ".join(changed) + "); the steps from here on "
