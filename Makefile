@@ -9,7 +9,8 @@
 PYTHON   ?= python3
 VENV     ?= .venv
 DEMO_OUT ?= outputs/demo
-# Demo sizes, chosen so the whole demo fits in 30 minutes on 2 CPU cores (raise them on a GPU).
+# Demo sizes, chosen for 30 minutes on 2 CPU cores (raise them on a GPU); measured with cpu-quality on 2 cores
+# without AMX: 41 min including the install (README, "Demo results"), over that budget.
 DEMO_PRETRAIN_STEPS ?= 80
 DEMO_FINETUNE_STEPS ?= 60
 DEMO_EVAL_PAIRS     ?= 12
