@@ -36,7 +36,7 @@ from viewseg.core.config import (ConfigError, apply_overrides, config_from_yaml,
                                  field_docs)
 from viewseg.train.config import TrainConfig, run_config_from_yaml, validate
 from viewseg.train.batches import ResumableSampler
-from viewseg.train.trainer import _changed_settings, camera_noise, make_optimizer, noisy_sources
+from viewseg.train.trainer import RunFolderError, _changed_settings, camera_noise, make_optimizer, noisy_sources
 from viewseg.trajectories.noise import CameraNoise, max_rotation_deg, perturb_sources
 from viewseg.core.camera import Intrinsics, project_points
 from viewseg.core.rotations import rotation_angle_deg
@@ -360,6 +360,19 @@ def test_resume_refuses_other_model_settings(resumed_runs, tiny_dataset_dir, cap
     err = capsys.readouterr().err
     assert rc == 2 and "other model settings (model.density_activation 'relu' -> 'softplus')" in err, err
     assert (split / "checkpoints" / "last.ckpt").stat().st_mtime_ns == before  # nothing written
+
+
+def test_resume_with_another_method_names_the_method(resumed_runs, tiny_dataset_dir):
+    # the Python API (the CLI takes a resumed run's method from its config.yaml): a seg2d config on a viewseg run
+    split = resumed_runs[1]
+    before = (split / "checkpoints" / "last.ckpt").stat().st_mtime_ns
+    cfg = preset("seg2d")
+    cfg.data.root, cfg.out_dir, cfg.optim.steps = str(tiny_dataset_dir), str(split), 6
+    with pytest.raises(RunFolderError) as e:
+        train(cfg, resume=True, progress=False, log=lambda m: None)
+    # the method, not a list of every model field that differs between the two methods
+    assert "is a 'viewseg' run, not 'seg2d'" in str(e.value) and "model settings" not in str(e.value), str(e.value)
+    assert (split / "checkpoints" / "last.ckpt").stat().st_mtime_ns == before
 
 
 def test_resume_is_bitwise_identical(resumed_runs):

@@ -310,14 +310,14 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
     state = ckpt_io.load_checkpoint(last_path) if resume and last_path.exists() else None
     if resume and state is None:
         log(f"resume: no checkpoint in {run_dir / 'checkpoints'}, starting from step 0")
+    # the method first: another method's run differs in every model field, and "is a 'seg2d' run" says why
+    if state is not None and state.config.get("method", "viewseg") != cfg.method:
+        raise RunFolderError(f"{last_path}: is a {state.config.get('method', 'viewseg')!r} run, not {cfg.method!r}")
     cfg_dict = dataclasses.asdict(cfg)
     model_diff = [] if state is None else _changed_settings(state.config, cfg_dict, ("model",), absent_differs=True)
     if model_diff:
         raise RunFolderError(f"{last_path}: was trained with other model settings ({', '.join(model_diff)}); "
                              f"resume with the same ones, or start a new run with --init-from")
-
-    if state is not None and state.config.get("method", "viewseg") != cfg.method:
-        raise RunFolderError(f"{last_path}: is a {state.config.get('method', 'viewseg')!r} run, not {cfg.method!r}")
 
     # Seeds: every rank builds the same initial model, then (most methods) draws its own training randomness.
     method_cls = method_class(cfg.method)
