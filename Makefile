@@ -9,14 +9,16 @@
 PYTHON   ?= python3
 VENV     ?= .venv
 DEMO_OUT ?= outputs/demo
-# Demo sizes, chosen for 30 minutes on 2 CPU cores (raise them on a GPU); measured with cpu-quality on 2 cores
-# without AMX: 41 min including the install (README, "Demo results"), over that budget.
-DEMO_PRETRAIN_STEPS ?= 80
-DEMO_FINETUNE_STEPS ?= 60
-DEMO_EVAL_PAIRS     ?= 12
-DEMO_SEG2D_STEPS    ?= 200
-DEMO_NOISE_LEVELS   ?= 0,2.5,5,7.5,10
-DEMO_VIDEO_FRAMES   ?= 10
+# Demo sizes, chosen for 30 minutes on 2 CPU cores without AMX, install included (raise them on a GPU; README,
+# "Demo results", has the timing). The earlier sizes (80 + 60 + 60 ViewSeg steps, 200 2D steps, 12 pairs, 5 noise
+# levels) took 41 min there. Fine-tuning starts from a trained model: 5 warm-up steps instead of the preset's 50.
+DEMO_PRETRAIN_STEPS ?= 70
+DEMO_FINETUNE_STEPS ?= 30
+DEMO_FINETUNE_WARMUP ?= 5
+DEMO_EVAL_PAIRS     ?= 8
+DEMO_SEG2D_STEPS    ?= 150
+DEMO_NOISE_LEVELS   ?= 0,5,10
+DEMO_VIDEO_FRAMES   ?= 8
 # every evaluation: the held-out room, its first DEMO_EVAL_PAIRS pairs, at 64x48 (fast inference, viewseg.model.inference,
 # made room for 12 pairs instead of 6 in the same time)
 HELDOUT  = --scenes synth_005 --max-pairs $(DEMO_EVAL_PAIRS) --width 64 --height 48
@@ -70,11 +72,12 @@ demo: install
 	    --set optim.checkpoint_every=20
 	$(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_003 synth_004 \
 	    --out $(DEMO_OUT)/runs/finetune --preset cpu-quality --steps $(DEMO_FINETUNE_STEPS) --resume \
-	    --init-from $(DEMO_OUT)/runs/pretrain --set optim.preview_every=$(DEMO_FINETUNE_STEPS) --set optim.checkpoint_every=20
+	    --init-from $(DEMO_OUT)/runs/pretrain --set optim.warmup_steps=$(DEMO_FINETUNE_WARMUP) \
+	    --set optim.preview_every=$(DEMO_FINETUNE_STEPS) --set optim.checkpoint_every=10
 	$(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_003 synth_004 \
 	    --out $(DEMO_OUT)/runs/finetune-noise10 --preset cpu-quality --steps $(DEMO_FINETUNE_STEPS) --resume \
-	    --init-from $(DEMO_OUT)/runs/pretrain --camera-noise-deg 10 \
-	    --set optim.preview_every=$(DEMO_FINETUNE_STEPS) --set optim.checkpoint_every=20
+	    --init-from $(DEMO_OUT)/runs/pretrain --camera-noise-deg 10 --set optim.warmup_steps=$(DEMO_FINETUNE_WARMUP) \
+	    --set optim.preview_every=$(DEMO_FINETUNE_STEPS) --set optim.checkpoint_every=10
 	$(BIN)/viewseg-eval $(DEMO_OUT)/runs/pretrain $(DEMO_OUT)/dataset $(HELDOUT) --out $(DEMO_OUT)/results/eval/pretrain
 	$(BIN)/viewseg-eval $(DEMO_OUT)/runs/finetune $(DEMO_OUT)/dataset $(HELDOUT) --out $(DEMO_OUT)/results/eval/finetune \
 	    --save-predictions $(DEMO_OUT)/results/predictions/finetune
