@@ -9,9 +9,9 @@
 PYTHON   ?= python3
 VENV     ?= .venv
 DEMO_OUT ?= outputs/demo
-# Demo sizes, chosen for 30 minutes on 2 CPU cores without AMX, install included (raise them on a GPU; README,
-# "Demo results", has the timing). The earlier sizes (80 + 60 + 60 ViewSeg steps, 200 2D steps, 12 pairs, 5 noise
-# levels) took 41 min there. Fine-tuning starts from a trained model: 5 warm-up steps instead of the preset's 50.
+# Demo sizes, chosen for 30 minutes on 2 CPU cores without AMX, install included (raise them on a GPU): measured
+# 27.4 min on a fresh clone there (README, "Demo results"); the earlier sizes (80 + 60 + 60 ViewSeg steps, 200 2D
+# steps, 12 pairs, 5 noise levels) took 41 min. Fine-tuning starts from a trained model: 5 warm-up steps, not 50.
 DEMO_PRETRAIN_STEPS ?= 70
 DEMO_FINETUNE_STEPS ?= 30
 DEMO_FINETUNE_WARMUP ?= 5
