@@ -22,6 +22,11 @@ DEMO_VIDEO_FRAMES   ?= 8
 # every evaluation: the held-out room, its first DEMO_EVAL_PAIRS pairs, at 64x48 (fast inference, viewseg.model.inference,
 # made room for 12 pairs instead of 6 in the same time)
 HELDOUT  = --scenes synth_005 --max-pairs $(DEMO_EVAL_PAIRS) --width 64 --height 48
+# both fine-tunings (exact and noisy source cameras): rooms 3-4, from the pre-trained checkpoint
+FINETUNE = $(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_003 synth_004 --preset cpu-quality \
+    --steps $(DEMO_FINETUNE_STEPS) --resume --init-from $(DEMO_OUT)/runs/pretrain \
+    --set optim.warmup_steps=$(DEMO_FINETUNE_WARMUP) --set optim.preview_every=$(DEMO_FINETUNE_STEPS) \
+    --set optim.checkpoint_every=10
 BIN      := $(VENV)/bin
 STAMP    := $(VENV)/.viewseg-installed
 
@@ -70,14 +75,8 @@ demo: install
 	    --out $(DEMO_OUT)/runs/pretrain --preset cpu-quality --init-encoder-from $(DEMO_OUT)/runs/seg2d \
 	    --steps $(DEMO_PRETRAIN_STEPS) --resume --set optim.preview_every=$(DEMO_PRETRAIN_STEPS) \
 	    --set optim.checkpoint_every=20
-	$(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_003 synth_004 \
-	    --out $(DEMO_OUT)/runs/finetune --preset cpu-quality --steps $(DEMO_FINETUNE_STEPS) --resume \
-	    --init-from $(DEMO_OUT)/runs/pretrain --set optim.warmup_steps=$(DEMO_FINETUNE_WARMUP) \
-	    --set optim.preview_every=$(DEMO_FINETUNE_STEPS) --set optim.checkpoint_every=10
-	$(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_003 synth_004 \
-	    --out $(DEMO_OUT)/runs/finetune-noise10 --preset cpu-quality --steps $(DEMO_FINETUNE_STEPS) --resume \
-	    --init-from $(DEMO_OUT)/runs/pretrain --camera-noise-deg 10 --set optim.warmup_steps=$(DEMO_FINETUNE_WARMUP) \
-	    --set optim.preview_every=$(DEMO_FINETUNE_STEPS) --set optim.checkpoint_every=10
+	$(FINETUNE) --out $(DEMO_OUT)/runs/finetune
+	$(FINETUNE) --out $(DEMO_OUT)/runs/finetune-noise10 --camera-noise-deg 10
 	$(BIN)/viewseg-eval $(DEMO_OUT)/runs/pretrain $(DEMO_OUT)/dataset $(HELDOUT) --out $(DEMO_OUT)/results/eval/pretrain
 	$(BIN)/viewseg-eval $(DEMO_OUT)/runs/finetune $(DEMO_OUT)/dataset $(HELDOUT) --out $(DEMO_OUT)/results/eval/finetune \
 	    --save-predictions $(DEMO_OUT)/results/predictions/finetune
