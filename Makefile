@@ -19,8 +19,7 @@ DEMO_EVAL_PAIRS     ?= 8
 DEMO_SEG2D_STEPS    ?= 150
 DEMO_NOISE_LEVELS   ?= 0,5,10
 DEMO_VIDEO_FRAMES   ?= 8
-# every evaluation: the held-out room, its first DEMO_EVAL_PAIRS pairs, at 64x48 (fast inference, viewseg.model.inference,
-# made room for 12 pairs instead of 6 in the same time)
+# every evaluation: the held-out room, its first DEMO_EVAL_PAIRS pairs, at 64x48 (fast inference, viewseg.model.inference)
 HELDOUT  = --scenes synth_005 --max-pairs $(DEMO_EVAL_PAIRS) --width 64 --height 48
 # both fine-tunings (exact and noisy source cameras): rooms 3-4, from the pre-trained checkpoint
 FINETUNE = $(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_003 synth_004 --preset cpu-quality \
