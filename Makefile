@@ -1,7 +1,7 @@
 # viewseg: the two commands of the README.
 #   make demo   installs what is missing, then runs the whole pipeline on the built-in scenes (outputs/demo/)
 #   make test   installs what is missing, then runs the test suite
-#   make quality [SEED=S]  the quality benchmark on rooms generated from seed S (about an hour)
+#   make quality [SEED=S]  the quality benchmark on rooms generated from seed S (1-3 hours)
 #
 # Installing is idempotent: Debian packages only when missing, the virtual environment only when
 # pyproject.toml changed since the last install. Override PYTHON, VENV or DEMO_OUT on the command line.
@@ -57,7 +57,8 @@ test: install
 	$(BIN)/python -m pytest -q
 
 # the quality benchmark (benchmarks/quality.py): its own rooms from SEED, every training, the paper's findings with
-# bootstrap intervals; about an hour on 2 CPU cores. Results in outputs/quality/seed$(SEED)/results.md
+# bootstrap intervals; 171 min measured on 2 CPU cores without AMX (README, "Quality").
+# Results in outputs/quality/seed$(SEED)/results.md
 SEED ?= 0
 quality: install
 	$(BIN)/python benchmarks/quality.py --seed $(SEED)

@@ -96,7 +96,8 @@ BUDGETS = {
     # 1500 steps unchanged, 12 instead of 3 raised the target-view oracle on the same 60 seed-0 test pairs from 22.2
     # to 31.6 mIoU (+9.4 [+7.3, +10.7]) and CloudSeg from 13.1 to 20.2 (README, "Quality"). With 3 fine-tuning
     # rooms the whole run took 59 min on the 2-core Sapphire Rapids VM (bf16 on AMX; 12 of them lost to a test run
-    # beside it); a CPU without AMX takes over twice as long (fp32 steps 2x slower; evaluation 4.6 s per pair there).
+    # beside it). With 12 rooms and batch norms trained, seed 0 took 171 min on 2 cores without AMX (fp32, about
+    # 4.2 s per training step, 2.8 s per evaluated pair; README, "Quality").
     "full": Budget(6, 12, 3, 40, 320, 240, seg2d_steps=1500, pretrain_steps=800, finetune_steps=300,
                    test_pairs_per_room=20, eval_width=64, eval_height=48, figures=4, ablation_steps=300),
     # the test suite's run: tiny sizes, minutes
@@ -379,8 +380,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="seed of the generated rooms (any integer; default 0)")
     ap.add_argument("--out", type=Path, default=None, help="output folder (default outputs/quality/seed<S>)")
     ap.add_argument("--budget", choices=sorted(BUDGETS), default="full",
-                    help="sizes: full (the benchmark, about an hour on 2 cores with AMX, an estimated 3.5 h "
-                         "without) or smoke (tests)")
+                    help="sizes: full (the benchmark: 171 min measured on 2 cores without AMX, its previous "
+                         "recipe 59 min with AMX) or smoke (tests)")
     ap.add_argument("--preset", default="cpu-quality", help="training preset of the ViewSeg runs")
     ap.add_argument("--resamples", type=int, default=2000, help="bootstrap resamples per interval")
     ap.add_argument("--ablations", action="store_true",
