@@ -58,10 +58,11 @@ test: install
 
 # the quality benchmark (benchmarks/quality.py): its own rooms from SEED, every training, the paper's findings with
 # bootstrap intervals; 171 min measured on 2 CPU cores without AMX (README, "Quality").
-# Results in outputs/quality/seed$(SEED)/results.md
+# Results in outputs/quality/seed$(SEED)/results.md. DEVICE: auto (CUDA when there is one), cpu, cuda or cuda:N.
 SEED ?= 0
+DEVICE ?= auto
 quality: install
-	$(BIN)/python benchmarks/quality.py --seed $(SEED)
+	$(BIN)/python benchmarks/quality.py --seed $(SEED) --device $(DEVICE)
 
 demo: install
 	$(BIN)/viewseg-synth --out $(DEMO_OUT)/scenes --num-scenes 6 --seed 0

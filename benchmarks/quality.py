@@ -12,7 +12,8 @@ the 2D network), fine-tunes it on the fine-tuning rooms with exact and with 10-d
 evaluates everything on the test rooms' pairs at the same resolution with the same metrics
 (:func:`viewseg.eval.evaluate.evaluate`). Every step is resumable: rerunning the command skips what is done (the
 trainers resume their checkpoints, evaluations are kept in ``eval/*.npz`` and reused while their checkpoint file
-and settings are unchanged).
+and settings are unchanged). ``--device`` (default auto: CUDA when there is one) is where every training and
+evaluation runs.
 
 The four findings, each as ``a - b`` over the test pairs with a paired percentile-bootstrap 95% interval
 (:mod:`viewseg.eval.bootstrap`, 2000 resamples), its direction and whether the interval excludes 0:
@@ -148,7 +149,7 @@ def prepare_data(out: Path, seed: int, b: Budget, log) -> None:
           "--height", str(b.render_height), "--views", str(b.views), "--workers", "2"], log)
 
 
-def train_seg2d(out: Path, b: Budget, preset: str, log) -> Path:
+def train_seg2d(out: Path, b: Budget, preset: str, log, device: str = "auto") -> Path:
     """The 2D network (baselines, and the initialisation of ViewSeg's encoder) on the pre-training and fine-tuning
     rooms, with the ViewSeg encoder's architecture and training resolution."""
     from viewseg.train.config import preset as get_preset
@@ -158,16 +159,17 @@ def train_seg2d(out: Path, b: Budget, preset: str, log) -> Path:
     run = out / "runs" / "seg2d"
     _run([_bin("viewseg-train-2d"), "--data", str(out / "dataset"), "--scenes", *pre, *ft, "--out", str(run),
           "--steps", str(b.seg2d_steps), "--backbone", p.model.backbone, "--width", str(p.data.width),
-          "--height", str(p.data.height), "--no-progress", "--resume"], log)
+          "--height", str(p.data.height), "--set", f"device={device}", "--no-progress", "--resume"], log)
     return run
 
 
-def train_all(out: Path, b: Budget, preset: str, log) -> dict[str, Path]:
-    """The 2D network, then ViewSeg pre-trained (encoder from the 2D network) and fine-tuned twice."""
+def train_all(out: Path, b: Budget, preset: str, log, device: str = "auto") -> dict[str, Path]:
+    """The 2D network, then ViewSeg pre-trained (encoder from the 2D network) and fine-tuned twice, on ``device``
+    (auto: CUDA when there is one)."""
     pre, ft, _ = _rooms(out, b)
     data, runs = str(out / "dataset"), out / "runs"
-    common = ["--no-progress", "--resume"]
-    train_seg2d(out, b, preset, log)
+    common = ["--set", f"device={device}", "--no-progress", "--resume"]
+    train_seg2d(out, b, preset, log, device)
     train = [_bin("viewseg-train"), "--data", data, "--preset", preset, *common]
     _run([*train, "--scenes", *pre, "--out", str(runs / "pretrain"), "--steps", str(b.pretrain_steps),
           "--init-encoder-from", str(runs / "seg2d")], log)
@@ -182,10 +184,10 @@ class Evaluator:
     per-pair counts) + ``eval/<name>.json`` (the metrics and what they were made from) and reused on a rerun that
     evaluates the same checkpoint file the same way."""
 
-    def __init__(self, out: Path, b: Budget, runs: dict[str, Path], log):
+    def __init__(self, out: Path, b: Budget, runs: dict[str, Path], log, device: str = "auto"):
         from viewseg.model import prepare_device
 
-        prepare_device("cpu")
+        self.device = prepare_device(device)  # torch.device; auto: CUDA when there is one
         self.out, self.b, self.runs, self.log = out, b, runs, log
         self.results: dict = {}
 
@@ -206,7 +208,8 @@ class Evaluator:
 
     def key(self, run: Path, **options) -> dict:
         """What an evaluation row depends on: the checkpoint file (path, size and modification time, so a retrained
-        or resumed run is evaluated again), the test pairs and the row's options."""
+        or resumed run is evaluated again), the test pairs, the device type (inference may run in bf16 on a GPU)
+        and the row's options."""
         from viewseg.model.checkpoint import resolve_checkpoint
 
         ckpt = resolve_checkpoint(run)
@@ -214,7 +217,7 @@ class Evaluator:
         b = self.b
         return {"checkpoint": str(ckpt.resolve()), "bytes": st.st_size, "mtime_ns": st.st_mtime_ns,
                 "test_rooms": _rooms(self.out, b)[2], "pairs_per_room": b.test_pairs_per_room,
-                "size": [b.eval_width, b.eval_height], **options}
+                "size": [b.eval_width, b.eval_height], "device": self.device.type, **options}
 
     def row(self, name: str, make, key: dict):
         """The EvalResult of ``make() -> (EvalResult, stuff_ids)``, or the saved one if it was made with the same
@@ -246,7 +249,7 @@ class Evaluator:
         from viewseg.trajectories.noise import CameraNoise
 
         def make():
-            model, cfg = load_model(run)
+            model, cfg = load_model(run, self.device)
             ds = self.dataset(cfg, max_sources)
             noise = CameraNoise(rotation_deg=noise_deg) if noise_deg > 0 else None
             return evaluate(model, ds, noise, save_dir=save, progress=False), ds.label_set.stuff_ids
@@ -259,7 +262,8 @@ class Evaluator:
         def make():
             _, cfg = load_model(self.runs["seg2d"])
             ds = self.dataset(cfg)
-            res = evaluate_baselines(self.runs["seg2d"], ds, [variant], progress=False)[variant]
+            res = evaluate_baselines(self.runs["seg2d"], ds, [variant], device=self.device,
+                                     progress=False)[variant]
             return res, ds.label_set.stuff_ids
         return self.row(variant, make, self.key(self.runs["seg2d"], baseline=variant))
 
@@ -294,8 +298,9 @@ def run_ablations(ev: Evaluator, preset: str, num_resamples: int, seed: int) -> 
     for name, sets, init in ABLATIONS:
         # the step count is in the name: a rerun with other --ablation-steps trains afresh, not on from these
         slug = f"ablation{b.ablation_steps}-" + "".join(c if c.isalnum() else "-" for c in name).strip("-")
-        cmd = [_bin("viewseg-train"), "--data", str(out / "dataset"), "--preset", preset, "--no-progress",
-               "--resume", "--scenes", *pre, "--out", str(out / "runs" / slug), "--steps", str(b.ablation_steps)]
+        cmd = [_bin("viewseg-train"), "--data", str(out / "dataset"), "--preset", preset, "--set",
+               f"device={ev.device}", "--no-progress", "--resume", "--scenes", *pre, "--out", str(out / "runs" / slug),
+               "--steps", str(b.ablation_steps)]
         if init:
             cmd += ["--init-encoder-from", str(ev.runs["seg2d"])]
         for kv in sets:
@@ -348,8 +353,9 @@ def write_outputs(out: Path, results: dict, found: list[dict], settings: dict, b
                                       "rows": {k: v.to_dict() for k, v in rows.items()}})
     oracle = results["oracle"].semantic.miou
     lines = [f"# Quality benchmark, seed {settings['seed']}", "",
-             f"{settings['wall_time_min']:.1f} min wall time on {settings['machine']}; {results['finetuned'].num_pairs}"
-             f" test pairs from rooms {', '.join(settings['test_rooms'])} at {b.eval_width}x{b.eval_height} "
+             f"{settings['wall_time_min']:.1f} min wall time on {settings['machine']}, device "
+             f"{settings['device']}; {results['finetuned'].num_pairs} test pairs from rooms "
+             f"{', '.join(settings['test_rooms'])} at {b.eval_width}x{b.eval_height} "
              f"({settings['label_set']}); command: `{settings['command']}`", "",
              markdown_table({k: (v.semantic, v.depth) for k, v in rows.items()}), "",
              "## Findings (a - b, paired bootstrap 95% interval over test pairs)", "",
@@ -383,6 +389,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="sizes: full (the benchmark: 171 min measured on 2 cores without AMX, its previous "
                          "recipe 59 min with AMX) or smoke (tests)")
     ap.add_argument("--preset", default="cpu-quality", help="training preset of the ViewSeg runs")
+    ap.add_argument("--device", default="auto",
+                    help="where every training and evaluation runs: auto (CUDA when there is one, else the CPU), "
+                         "cpu, cuda or cuda:N; evaluations made on another device type are made again")
     ap.add_argument("--resamples", type=int, default=2000, help="bootstrap resamples per interval")
     ap.add_argument("--ablations", action="store_true",
                     help="afterwards, one pre-training run per lever of the preset (ABLATIONS, ablation_steps "
@@ -396,6 +405,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     out = args.out or Path("outputs") / "quality" / f"seed{args.seed}"
     b = BUDGETS[args.budget]
+    if not (args.device in ("auto", "cpu", "cuda") or args.device.startswith("cuda:")):
+        ap.error(f"--device must be auto, cpu, cuda or cuda:N, got {args.device!r}")
     if args.ablation_steps is not None:
         if args.ablation_steps < 1:
             ap.error(f"--ablation-steps must be >= 1, got {args.ablation_steps}")
@@ -405,9 +416,10 @@ def main(argv: list[str] | None = None) -> int:
     log = lambda m: print(f"[quality {time.perf_counter() - t0:7.0f} s] {m}", flush=True)  # noqa: E731
     prepare_data(out, args.seed, b, log)
     if args.ablations_only:
-        return _ablations(Evaluator(out, b, {"seg2d": train_seg2d(out, b, args.preset, log)}, log), args, t0)
-    runs = train_all(out, b, args.preset, log)
-    ev = Evaluator(out, b, runs, log)
+        seg2d = train_seg2d(out, b, args.preset, log, args.device)
+        return _ablations(Evaluator(out, b, {"seg2d": seg2d}, log, args.device), args, t0)
+    runs = train_all(out, b, args.preset, log, args.device)
+    ev = Evaluator(out, b, runs, log, args.device)
     results = evaluate_all(ev)
     if b.figures:
         _run([_bin("viewseg-figures"), str(out / "predictions" / "finetuned"), str(out / "dataset"), "--out",
@@ -418,6 +430,7 @@ def main(argv: list[str] | None = None) -> int:
                 "test_rooms": _rooms(out, b)[2], "pretrain_rooms": _rooms(out, b)[0],
                 "finetune_rooms": _rooms(out, b)[1], "label_set": results["finetuned"].label_set,
                 "wall_time_min": wall, "machine": f"{os.uname().nodename} ({os.cpu_count()} cores)",
+                "device": str(ev.device),
                 "command": " ".join(["python benchmarks/quality.py", *(argv if argv is not None else sys.argv[1:])])}
     write_outputs(out, results, found, settings, b)
     print((out / "results.md").read_text())

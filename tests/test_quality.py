@@ -6,6 +6,8 @@ import os
 import sys
 from pathlib import Path
 
+import pytest
+
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -22,8 +24,13 @@ def test_quality_benchmark_smoke(tmp_path, capsys):
     quality = load_quality()
     out = tmp_path / "q"
     assert quality.main(["--seed", "3", "--out", str(out), "--budget", "smoke", "--preset", "cpu-tiny",
-                         "--resamples", "50"]) == 0
+                         "--resamples", "50", "--device", "cpu"]) == 0
     doc = json.loads((out / "results.json").read_text())
+    # --device reaches every trainer and every evaluation row
+    assert doc["settings"]["device"] == "cpu"
+    for run in ("seg2d", "pretrain", "finetune", "finetune-noise10"):
+        assert "\ndevice: cpu\n" in (out / "runs" / run / "config.yaml").read_text(), run
+    assert json.loads((out / "eval" / "cloudseg.json").read_text())["key"]["device"] == "cpu"
     # seed 3 cycles the room types from kitchen: rooms 0-2 are the target domain's (test rooms first), room 3 a
     # bedroom; room 2 is generated but not rendered (unused)
     settings = doc["settings"]
@@ -61,6 +68,13 @@ def test_quality_benchmark_smoke(tmp_path, capsys):
     assert "| preset |" in abl and "| relu density |" in abl
     assert "relu" in (out / "runs" / "ablation3-relu-density" / "config.yaml").read_text()
     assert "3 steps each" in abl and "steps: 3\n" in (out / "runs" / "ablation3-preset" / "config.yaml").read_text()
+
+
+def test_quality_rejects_unknown_device(capsys):
+    quality = load_quality()
+    with pytest.raises(SystemExit) as e:
+        quality.main(["--device", "tpu", "--budget", "smoke"])
+    assert e.value.code == 2 and "--device must be auto, cpu, cuda or cuda:N, got 'tpu'" in capsys.readouterr().err
 
 
 def test_quality_ablations_only(tmp_path, monkeypatch):
