@@ -26,7 +26,8 @@ The four findings, each as ``a - b`` over the test pairs with a paired percentil
 4. 4 source views vs 1 (the fine-tuned model given only the first source view of each pair).
 
 Output folder: ``results.md`` and ``results.json`` (every metric row, the findings, the settings and the wall
-time), ``robustness.png`` (clean- and noise-trained at 0, 2.5, 5, 7.5 and 10 deg), ``figures/`` (the paper's
+time), ``timings.json`` (each stage's seconds, summed over the invocations on the folder, also in
+``results.md``), ``robustness.png`` (clean- and noise-trained at 0, 2.5, 5, 7.5 and 10 deg), ``figures/`` (the paper's
 panels for the first test pairs), plus ``scenes/``, ``dataset/``, ``runs/`` and ``eval/``.
 """
 
@@ -38,6 +39,7 @@ import os
 import subprocess
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -112,9 +114,28 @@ def _bin(name: str) -> str:
     return str(here) if here.exists() else name
 
 
-def _run(cmd: list[str], log) -> None:
+@contextmanager
+def timed(out: Path, stage: str):
+    """Add the seconds spent in the block, also when it fails or is interrupted, to ``stage`` in
+    ``out/timings.json`` ({stage: seconds}, in first-run order): summed over every invocation on this output folder,
+    so that a benchmark run in several invocations (it resumes) reports its whole time."""
+    from viewseg.core.io import write_json
+
+    t = time.perf_counter()
+    try:
+        yield
+    finally:
+        path = out / "timings.json"
+        done = json.loads(path.read_text()) if path.is_file() else {}
+        done[stage] = done.get(stage, 0.0) + time.perf_counter() - t
+        write_json(path, done)
+
+
+def _run(cmd: list[str], log, out: Path, stage: str) -> None:
+    """Run a command (failing on a non-zero exit), its time added to ``stage`` (:func:`timed`)."""
     log("$ " + " ".join(cmd))
-    subprocess.run(cmd, check=True)
+    with timed(out, stage):
+        subprocess.run(cmd, check=True)
 
 
 def _num_rooms(seed: int, b: Budget) -> int:
@@ -143,10 +164,10 @@ def prepare_data(out: Path, seed: int, b: Budget, log) -> None:
     if not (out / "scenes" / "scenes.json").is_file() or not all(
             (out / "scenes" / f"synth_{i:03d}").is_dir() for i in range(n)):
         _run([_bin("viewseg-synth"), "--out", str(out / "scenes"), "--num-scenes", str(n), "--seed", str(seed),
-              "--quiet"], log)
+              "--quiet"], log, out, "rooms")
     used = [str(out / "scenes" / name) for rooms in _rooms(out, b) for name in rooms]  # not the unused rooms
     _run([_bin("viewseg-render"), *used, "--out", str(out / "dataset"), "--width", str(b.render_width),
-          "--height", str(b.render_height), "--views", str(b.views), "--workers", "2"], log)
+          "--height", str(b.render_height), "--views", str(b.views), "--workers", "2"], log, out, "rendering")
 
 
 def train_seg2d(out: Path, b: Budget, preset: str, log, device: str = "auto") -> Path:
@@ -159,7 +180,8 @@ def train_seg2d(out: Path, b: Budget, preset: str, log, device: str = "auto") ->
     run = out / "runs" / "seg2d"
     _run([_bin("viewseg-train-2d"), "--data", str(out / "dataset"), "--scenes", *pre, *ft, "--out", str(run),
           "--steps", str(b.seg2d_steps), "--backbone", p.model.backbone, "--width", str(p.data.width),
-          "--height", str(p.data.height), "--set", f"device={device}", "--no-progress", "--resume"], log)
+          "--height", str(p.data.height), "--set", f"device={device}", "--no-progress", "--resume"], log, out,
+         "2D network")
     return run
 
 
@@ -172,10 +194,10 @@ def train_all(out: Path, b: Budget, preset: str, log, device: str = "auto") -> d
     train_seg2d(out, b, preset, log, device)
     train = [_bin("viewseg-train"), "--data", data, "--preset", preset, *common]
     _run([*train, "--scenes", *pre, "--out", str(runs / "pretrain"), "--steps", str(b.pretrain_steps),
-          "--init-encoder-from", str(runs / "seg2d")], log)
+          "--init-encoder-from", str(runs / "seg2d")], log, out, "pre-training")
     for name, noise in (("finetune", "0"), ("finetune-noise10", "10")):
         _run([*train, "--scenes", *ft, "--out", str(runs / name), "--steps", str(b.finetune_steps),
-              "--init-from", str(runs / "pretrain"), "--camera-noise-deg", noise], log)
+              "--init-from", str(runs / "pretrain"), "--camera-noise-deg", noise], log, out, f"fine-tuning {name}")
     return {k: runs / k for k in ("seg2d", "pretrain", "finetune", "finetune-noise10")}
 
 
@@ -235,7 +257,8 @@ class Evaluator:
             res = EvalResult.from_dict(doc)
             res.per_pair = load_pairs(path, stuff_ids=doc["stuff_ids"])
         else:
-            res, stuff = make()
+            with timed(self.out, f"evaluation {name}"):
+                res, stuff = make()
             path.parent.mkdir(parents=True, exist_ok=True)
             save_pairs(path, res.per_pair)
             write_json(meta, {**res.to_dict(), "stuff_ids": sorted(stuff), "key": key})
@@ -305,7 +328,7 @@ def run_ablations(ev: Evaluator, preset: str, num_resamples: int, seed: int) -> 
             cmd += ["--init-encoder-from", str(ev.runs["seg2d"])]
         for kv in sets:
             cmd += ["--set", kv]
-        _run(cmd, ev.log)
+        _run(cmd, ev.log, out, f"ablation {slug}")
         rows[name] = ev.viewseg(slug, out / "runs" / slug)
     ref = rows["preset"]
     stuff = get_label_set(ref.label_set).stuff_ids
@@ -343,6 +366,21 @@ def findings(results: dict, num_resamples: int, seed: int) -> list[dict]:
     return out
 
 
+def time_by_stage(timings: dict[str, float]) -> list[str]:
+    """Markdown table of ``timings.json`` (:func:`timed`) in minutes: every stage in first-run order, the
+    evaluation rows summed into one line, and the total."""
+    evals = {k: v for k, v in timings.items() if k.startswith("evaluation ")}
+    lines = ["| stage | min |", "|---|---|"]
+    for stage, seconds in timings.items():
+        if stage in evals:
+            if stage == next(iter(evals)):
+                lines.append(f"| evaluations ({len(evals)} rows) | {sum(evals.values()) / 60:.1f} |")
+        else:
+            lines.append(f"| {stage} | {seconds / 60:.1f} |")
+    lines.append(f"| total | {sum(timings.values()) / 60:.1f} |")
+    return lines
+
+
 def write_outputs(out: Path, results: dict, found: list[dict], settings: dict, b: Budget) -> None:
     from viewseg.core.io import write_json, write_text
     from viewseg.eval.metrics import markdown_table
@@ -353,7 +391,8 @@ def write_outputs(out: Path, results: dict, found: list[dict], settings: dict, b
                                       "rows": {k: v.to_dict() for k, v in rows.items()}})
     oracle = results["oracle"].semantic.miou
     lines = [f"# Quality benchmark, seed {settings['seed']}", "",
-             f"{settings['wall_time_min']:.1f} min wall time on {settings['machine']}, device "
+             f"{settings['total_time_min']:.1f} min in its stages over all invocations on this folder (this "
+             f"invocation {settings['wall_time_min']:.1f} min wall time) on {settings['machine']}, device "
              f"{settings['device']}; {results['finetuned'].num_pairs} test pairs from rooms "
              f"{', '.join(settings['test_rooms'])} at {b.eval_width}x{b.eval_height} "
              f"({settings['label_set']}); command: `{settings['command']}`", "",
@@ -370,7 +409,9 @@ def write_outputs(out: Path, results: dict, found: list[dict], settings: dict, b
     ft = results["finetuned"]
     ratio = f"{100 * ft.semantic.miou / oracle:.0f}%" if oracle > 0 else "undefined"
     lines += ["", f"Fine-tuned ViewSeg mIoU / oracle mIoU: {ft.semantic.miou:.2f} / {oracle:.2f} = {ratio} "
-                  f"(the paper on Replica: 30.2 / 56.2 = 54%)."]
+                  f"(the paper on Replica: 30.2 / 56.2 = 54%).", "",
+              "## Time by stage (summed over every invocation on this output folder: timings.json)", "",
+              *time_by_stage(settings["stage_seconds"])]
     write_text(out / "results.md", "\n".join(lines) + "\n")
     study = RobustnessResult(
         rows=[RobustnessRow.of(m, str(m), a, results[f"{key}@{a:g}"]) for m, key in
@@ -423,18 +464,21 @@ def main(argv: list[str] | None = None) -> int:
     results = evaluate_all(ev)
     if b.figures:
         _run([_bin("viewseg-figures"), str(out / "predictions" / "finetuned"), str(out / "dataset"), "--out",
-              str(out / "figures"), "--max", str(b.figures), "--no-progress"], log)
+              str(out / "figures"), "--max", str(b.figures), "--no-progress"], log, out, "figures")
     found = findings(results, args.resamples, args.seed)
     wall = (time.perf_counter() - t0) / 60
+    stages = json.loads((out / "timings.json").read_text())  # every stage's seconds, all invocations
     settings = {"seed": args.seed, "budget": args.budget, **asdict(b), "preset": args.preset,
                 "test_rooms": _rooms(out, b)[2], "pretrain_rooms": _rooms(out, b)[0],
                 "finetune_rooms": _rooms(out, b)[1], "label_set": results["finetuned"].label_set,
-                "wall_time_min": wall, "machine": f"{os.uname().nodename} ({os.cpu_count()} cores)",
+                "wall_time_min": wall, "total_time_min": sum(stages.values()) / 60, "stage_seconds": stages,
+                "machine": f"{os.uname().nodename} ({os.cpu_count()} cores)",
                 "device": str(ev.device),
                 "command": " ".join(["python benchmarks/quality.py", *(argv if argv is not None else sys.argv[1:])])}
     write_outputs(out, results, found, settings, b)
     print((out / "results.md").read_text())
-    print(f"quality: {wall:.1f} min wall time; results in {out}")
+    print(f"quality: {wall:.1f} min wall time in this invocation, {settings['total_time_min']:.1f} min in the "
+          f"stages of all invocations on {out} (timings.json); results in {out}")
     return _ablations(ev, args, t0) if args.ablations else 0
 
 

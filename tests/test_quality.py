@@ -31,6 +31,14 @@ def test_quality_benchmark_smoke(tmp_path, capsys):
     for run in ("seg2d", "pretrain", "finetune", "finetune-noise10"):
         assert "\ndevice: cpu\n" in (out / "runs" / run / "config.yaml").read_text(), run
     assert json.loads((out / "eval" / "cloudseg.json").read_text())["key"]["device"] == "cpu"
+    # every stage's time, in order, and their sum as the benchmark's time
+    times = json.loads((out / "timings.json").read_text())
+    stages = ["rooms", "rendering", "2D network", "pre-training", "fine-tuning finetune",
+              "fine-tuning finetune-noise10"]
+    assert list(times)[:6] == stages and "figures" in times and "evaluation oracle" in times
+    assert len([k for k in times if k.startswith("evaluation ")]) == 15 and min(times.values()) > 0
+    assert abs(doc["settings"]["total_time_min"] - sum(times.values()) / 60) < 1e-9
+    assert "| evaluations (15 rows) |" in (out / "results.md").read_text()
     # seed 3 cycles the room types from kitchen: rooms 0-2 are the target domain's (test rooms first), room 3 a
     # bedroom; room 2 is generated but not rendered (unused)
     settings = doc["settings"]
@@ -62,12 +70,36 @@ def test_quality_benchmark_smoke(tmp_path, capsys):
                          "--resamples", "50", "--ablations", "--ablation-steps", "3"]) == 0
     assert json.loads((out / "results.json").read_text())["findings"] == doc["findings"]
     again = capsys.readouterr().out
+    times2 = json.loads((out / "timings.json").read_text())  # the rerun's time is added to what it redid
+    assert times2["pre-training"] > times["pre-training"] and times2["evaluation pretrained"] > times[
+        "evaluation pretrained"]
+    assert times2["evaluation finetuned"] == times["evaluation finetuned"]  # reused, not redone
+    assert "ablation ablation3-relu-density" in times2 and "evaluation ablation3-preset" in times2
     assert "pretrained: the saved evaluation is of another checkpoint" in again
     assert "pretrained@10: the saved evaluation is of another" in again and "finetuned: the saved" not in again
     abl = (out / "ablations.md").read_text()
     assert "| preset |" in abl and "| relu density |" in abl
     assert "relu" in (out / "runs" / "ablation3-relu-density" / "config.yaml").read_text()
     assert "3 steps each" in abl and "steps: 3\n" in (out / "runs" / "ablation3-preset" / "config.yaml").read_text()
+
+
+def test_time_by_stage_and_timed(tmp_path):
+    quality = load_quality()
+    times = {"rooms": 60.0, "evaluation a": 30.0, "training": 120.0, "evaluation b": 90.0}
+    assert quality.time_by_stage(times) == ["| stage | min |", "|---|---|", "| rooms | 1.0 |",
+                                            "| evaluations (2 rows) | 2.0 |", "| training | 2.0 |",
+                                            "| total | 5.0 |"]
+    # a failing stage's time is kept too, and a second run of a stage adds to it
+    with pytest.raises(RuntimeError):
+        with quality.timed(tmp_path, "x"):
+            raise RuntimeError("stop")
+    first = json.loads((tmp_path / "timings.json").read_text())["x"]
+    with quality.timed(tmp_path, "x"):
+        pass
+    with quality.timed(tmp_path, "y"):
+        pass
+    saved = json.loads((tmp_path / "timings.json").read_text())
+    assert list(saved) == ["x", "y"] and saved["x"] > first > 0
 
 
 def test_quality_rejects_unknown_device(capsys):
