@@ -70,6 +70,8 @@ ABLATIONS = (
     ("constant lr", ["optim.warmup_steps=0", "optim.lr_schedule=constant"], True),
     ("256 rays, 32+32 samples", ["data.rays_per_image=256", "model.n_coarse=32", "model.n_fine=32"], True),
     ("+ depth loss 0.1", ["model.depth_weight=0.1"], True),
+    ("semantic weight 1.0", ["model.semantic_weight=1.0"], True),
+    ("no source-view rays", ["data.source_rays_per_image=0"], True),
 )
 
 

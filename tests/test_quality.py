@@ -120,3 +120,15 @@ def test_quality_ablations_only(tmp_path, monkeypatch):
     abl = (out / "ablations.md").read_text()
     assert "| constant lr |" in abl and "data, 2D network and ablations" in abl
     assert "constant" in (out / "runs" / "ablation2-constant-lr" / "config.yaml").read_text()
+
+
+def test_every_ablation_changes_the_preset():
+    from viewseg.core.config import apply_overrides
+    from viewseg.train.config import preset
+
+    quality = load_quality()
+    base = preset("cpu-quality")
+    for name, sets, init in quality.ABLATIONS:
+        cfg = apply_overrides(preset("cpu-quality"), sets)  # a key or value that is off raises ConfigError
+        assert (cfg != base) == bool(sets), name
+        assert init or name == "no encoder init", name

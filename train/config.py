@@ -193,6 +193,10 @@ CPU_QUALITY = TrainConfig(
   diverges less early and settles at the end of short runs. Measured at 300 pre-training steps (README,
   "Ablations of cpu-quality"): a trade, not a clear win: constant lr gave +0.89 mIoU and +0.078 m depth L1.
 
+Kept from the paper (measured 2026-12-20 at 300 pre-training steps, README "Ablations of cpu-quality"): the
+semantic weight 0.04 (1.0 changed mIoU by -0.07 [-0.46, +0.38]) and the source-view rays (without them a step takes
+44% less time, but mIoU is 2.35 [1.46, 3.27] lower and IoU^T 10.8 -> 3.7; the paper: -2.8).
+
 Without ``--init-encoder-from`` the encoder starts from random weights: 2.74 mIoU and 0.27 m depth L1 worse at 300
 steps (the same ablations, both runs with batch norms trained)."""
 
