@@ -195,7 +195,8 @@ CPU_QUALITY = TrainConfig(
 
 Kept from the paper (measured 2026-12-20 at 300 pre-training steps, README "Ablations of cpu-quality"): the
 semantic weight 0.04 (1.0 changed mIoU by -0.07 [-0.46, +0.38]) and the source-view rays (without them a step takes
-44% less time, but mIoU is 2.35 [1.46, 3.27] lower and IoU^T 10.8 -> 3.7; the paper: -2.8).
+44% less time, but mIoU is 2.35 [1.46, 3.27] lower and IoU^T 10.8 -> 3.7; the paper: -2.8; with 532 steps, more
+time than the preset's 300, still 2.20 [1.37, 3.06] lower and depth 0.138 m worse).
 
 Without ``--init-encoder-from`` the encoder starts from random weights: 2.74 mIoU and 0.27 m depth L1 worse at 300
 steps (the same ablations, both runs with batch norms trained)."""
