@@ -121,14 +121,14 @@ def timed(out: Path, stage: str):
     """Add the seconds spent in the block, also when it fails or is interrupted, to ``stage`` in
     ``out/timings.json`` ({stage: seconds}, in first-run order): summed over every invocation on this output folder,
     so that a benchmark run in several invocations (it resumes) reports its whole time."""
-    from viewseg.core.io import write_json
+    from viewseg.core.io import read_json, write_json
 
     t = time.perf_counter()
     try:
         yield
     finally:
         path = out / "timings.json"
-        done = json.loads(path.read_text()) if path.is_file() else {}
+        done = read_json(path) if path.is_file() else {}
         done[stage] = done.get(stage, 0.0) + time.perf_counter() - t
         write_json(path, done)
 
@@ -448,8 +448,10 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     out = args.out or Path("outputs") / "quality" / f"seed{args.seed}"
     b = BUDGETS[args.budget]
-    if not (args.device in ("auto", "cpu", "cuda") or args.device.startswith("cuda:")):
-        ap.error(f"--device must be auto, cpu, cuda or cuda:N, got {args.device!r}")
+    from viewseg.model.runtime import DEVICE_NAMES, is_device_name
+
+    if not is_device_name(args.device):
+        ap.error(f"--device must be {DEVICE_NAMES}, got {args.device!r}")
     if args.ablation_steps is not None:
         if args.ablation_steps < 1:
             ap.error(f"--ablation-steps must be >= 1, got {args.ablation_steps}")
@@ -469,7 +471,9 @@ def main(argv: list[str] | None = None) -> int:
               str(out / "figures"), "--max", str(b.figures), "--no-progress"], log, out, "figures")
     found = findings(results, args.resamples, args.seed)
     wall = (time.perf_counter() - t0) / 60
-    stages = json.loads((out / "timings.json").read_text())  # every stage's seconds, all invocations
+    from viewseg.core.io import read_json
+
+    stages = read_json(out / "timings.json")  # every stage's seconds, all invocations
     settings = {"seed": args.seed, "budget": args.budget, **asdict(b), "preset": args.preset,
                 "test_rooms": _rooms(out, b)[2], "pretrain_rooms": _rooms(out, b)[0],
                 "finetune_rooms": _rooms(out, b)[1], "label_set": results["finetuned"].label_set,

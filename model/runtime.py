@@ -37,6 +37,15 @@ def tune_cpu_allocator(keep_bytes: int = 1 << 30) -> bool:
     return mallopt(_M_MMAP_THRESHOLD, keep) == 1 and mallopt(_M_TRIM_THRESHOLD, keep) == 1
 
 
+DEVICE_NAMES = "auto, cpu, cuda or cuda:N"
+"""The device names the commands take (:func:`is_device_name`, :func:`resolve_device`)."""
+
+
+def is_device_name(name: str) -> bool:
+    """Whether ``name`` is one of :data:`DEVICE_NAMES` (checked before any device is opened)."""
+    return name in ("auto", "cpu", "cuda") or name.startswith("cuda:")
+
+
 def resolve_device(name: str):
     """``auto`` -> CUDA when available, else the CPU; any other name -> ``torch.device(name)`` (cpu, cuda:1 ...)."""
     import torch

@@ -321,8 +321,10 @@ def validate(cfg: TrainConfig) -> None:
         raise ConfigError(f"cpu_threads must be >= 0, got {cfg.cpu_threads}")
     if cfg.amp_dtype not in AMP_DTYPES:
         raise ConfigError(f"amp_dtype must be one of {', '.join(AMP_DTYPES)}, got {cfg.amp_dtype!r}")
-    if not (cfg.device in ("auto", "cpu", "cuda") or cfg.device.startswith("cuda:")):
-        raise ConfigError(f"device must be auto, cpu, cuda or cuda:N, got {cfg.device!r}")
+    from viewseg.model.runtime import DEVICE_NAMES, is_device_name
+
+    if not is_device_name(cfg.device):
+        raise ConfigError(f"device must be {DEVICE_NAMES}, got {cfg.device!r}")
 
 
 def learning_rate(o: OptimConfig, step: int) -> float:
