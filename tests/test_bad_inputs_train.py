@@ -244,6 +244,8 @@ CKPT_IN_RUN = "{run}/checkpoints/last.ckpt"
 ROWS = [
     Row("train-out-is-a-file", "train", out_is_a_file, FRESH, 2,
         "{out}: cannot be the run folder (--out): exists and is not a folder"),
+    Row("train-unknown-device", "train", nothing, (*FRESH, "--set", "device=tpu"), 2,
+        "device must be auto, cpu, cuda or cuda:N, got 'tpu'"),
     Row("train-weights-missing", "train", weights("missing"), (*FRESH, "--set", "model.encoder_weights={weights}"),
         1, "{weights}: encoder_weights is neither null, 'imagenet' nor an existing file"),
     Row("train-weights-random-bytes", "train", weights("random"),

@@ -140,6 +140,13 @@ def main(argv: list[str] | None = None, prog: str = "viewseg-train") -> int:
     if args.print_config:
         print(config_to_yaml(cfg), end="")
         return 0
+    from .config import validate
+
+    try:
+        validate(cfg)  # before the device is resolved below (train() validates again)
+    except ConfigError as e:
+        print(f"{prog}: {e}", file=sys.stderr)
+        return 2
     from viewseg.core.io import FileFormatError
     from viewseg.data.layout import DatasetFolderError
     from viewseg.model.checkpoint import CheckpointError
