@@ -59,10 +59,13 @@ test: install
 # the quality benchmark (benchmarks/quality.py): its own rooms from SEED, every training, the paper's findings with
 # bootstrap intervals; 171 min measured on 2 CPU cores without AMX (README, "Quality").
 # Results in outputs/quality/seed$(SEED)/results.md. DEVICE: auto (CUDA when there is one), cpu, cuda or cuda:N.
+# QUALITY_ARGS: more options of benchmarks/quality.py, e.g. "--finetune-steps 600" (runs of their own beside the
+# default ones, in the same folder).
 SEED ?= 0
 DEVICE ?= auto
+QUALITY_ARGS ?=
 quality: install
-	$(BIN)/python benchmarks/quality.py --seed $(SEED) --device $(DEVICE)
+	$(BIN)/python benchmarks/quality.py --seed $(SEED) --device $(DEVICE) $(QUALITY_ARGS)
 
 demo: install
 	$(BIN)/viewseg-synth --out $(DEMO_OUT)/scenes --num-scenes 6 --seed 0

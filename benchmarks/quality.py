@@ -1,7 +1,8 @@
 """Model quality on held-out rooms nobody tuned on: the paper's four findings, each with a 95% bootstrap interval.
 
     python benchmarks/quality.py --seed S [--out outputs/quality/seedS] [--budget full|smoke] [--preset cpu-quality]
-    make quality SEED=S
+        [--pretrain-steps P] [--finetune-steps F]
+    make quality SEED=S [QUALITY_ARGS="--finetune-steps 600"]
 
 From ``--seed`` it generates its own rooms (``viewseg-synth``) in two domains, as the paper's Hypersim -> Replica:
 pre-training rooms (bedrooms, living rooms, offices), and kitchens, dining rooms and bathrooms split into a
@@ -187,20 +188,34 @@ def train_seg2d(out: Path, b: Budget, preset: str, log, device: str = "auto") ->
     return run
 
 
-def train_all(out: Path, b: Budget, preset: str, log, device: str = "auto") -> dict[str, Path]:
+def run_names(b: Budget, base: Budget) -> dict[str, str]:
+    """Folder names under ``runs/`` of the benchmark's trainings. At ``base``'s step counts (the named budget's):
+    ``seg2d``, ``pretrain``, ``finetune``, ``finetune-noise10``. With other ``--pretrain-steps`` or
+    ``--finetune-steps`` the names carry the counts (``pretrain-p400``, ``finetune-p400-f600``, ...), so a rerun
+    with other lengths trains new runs on their own schedules next to the old ones instead of resuming them."""
+    p = "" if b.pretrain_steps == base.pretrain_steps else f"-p{b.pretrain_steps}"
+    f = p if b.finetune_steps == base.finetune_steps else f"-p{b.pretrain_steps}-f{b.finetune_steps}"
+    return {"seg2d": "seg2d", "pretrain": f"pretrain{p}", "finetune": f"finetune{f}",
+            "finetune-noise10": f"finetune-noise10{f}"}
+
+
+def train_all(out: Path, b: Budget, preset: str, log, device: str = "auto",
+              names: dict[str, str] | None = None) -> dict[str, Path]:
     """The 2D network, then ViewSeg pre-trained (encoder from the 2D network) and fine-tuned twice, on ``device``
-    (auto: CUDA when there is one)."""
+    (auto: CUDA when there is one), into ``runs/<names[...]>`` (:func:`run_names`; default: the budget's names)."""
+    names = names or run_names(b, b)
     pre, ft, _ = _rooms(out, b)
     data, runs = str(out / "dataset"), out / "runs"
+    paths = {k: runs / v for k, v in names.items()}
     common = ["--set", f"device={device}", "--no-progress", "--resume"]
     train_seg2d(out, b, preset, log, device)
     train = [_bin("viewseg-train"), "--data", data, "--preset", preset, *common]
-    _run([*train, "--scenes", *pre, "--out", str(runs / "pretrain"), "--steps", str(b.pretrain_steps),
-          "--init-encoder-from", str(runs / "seg2d")], log, out, "pre-training")
-    for name, noise in (("finetune", "0"), ("finetune-noise10", "10")):
-        _run([*train, "--scenes", *ft, "--out", str(runs / name), "--steps", str(b.finetune_steps),
-              "--init-from", str(runs / "pretrain"), "--camera-noise-deg", noise], log, out, f"fine-tuning {name}")
-    return {k: runs / k for k in ("seg2d", "pretrain", "finetune", "finetune-noise10")}
+    _run([*train, "--scenes", *pre, "--out", str(paths["pretrain"]), "--steps", str(b.pretrain_steps),
+          "--init-encoder-from", str(paths["seg2d"])], log, out, "pre-training")
+    for key, noise in (("finetune", "0"), ("finetune-noise10", "10")):
+        _run([*train, "--scenes", *ft, "--out", str(paths[key]), "--steps", str(b.finetune_steps),
+              "--init-from", str(paths["pretrain"]), "--camera-noise-deg", noise], log, out, f"fine-tuning {key}")
+    return paths
 
 
 class Evaluator:
@@ -397,7 +412,8 @@ def write_outputs(out: Path, results: dict, found: list[dict], settings: dict, b
              f"invocation {settings['wall_time_min']:.1f} min wall time) on {settings['machine']}, device "
              f"{settings['device']}; {results['finetuned'].num_pairs} test pairs from rooms "
              f"{', '.join(settings['test_rooms'])} at {b.eval_width}x{b.eval_height} "
-             f"({settings['label_set']}); command: `{settings['command']}`", "",
+             f"({settings['label_set']}); 2D network {b.seg2d_steps} steps, ViewSeg {b.pretrain_steps} "
+             f"pre-training + {b.finetune_steps} fine-tuning steps; command: `{settings['command']}`", "",
              markdown_table({k: (v.semantic, v.depth) for k, v in rows.items()}), "",
              "## Findings (a - b, paired bootstrap 95% interval over test pairs)", "",
              "| finding | a | b | d mIoU [95% CI] | paper's direction | CI excludes 0 | d depth L1 (m) [95% CI] |",
@@ -445,9 +461,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ablation-steps", type=int, default=None, metavar="N",
                     help="pre-training steps of each ablation run (default: the budget's, 300 for full); fewer "
                          "fit a CPU without fast bf16 (no AMX), where a step takes about twice as long")
+    for opt, what in (("pretrain", "ViewSeg pre-training"), ("finetune", "each of the two fine-tunings")):
+        ap.add_argument(f"--{opt}-steps", type=int, default=None, metavar="N",
+                        help=f"steps of {what} (default: the budget's, {getattr(BUDGETS['full'], opt + '_steps')} "
+                             f"for full); other counts train runs of their own, runs/{opt}-p<P>"
+                             f"{'-f<F>' if opt == 'finetune' else ''}, beside the default ones; results.md/json "
+                             f"and eval/ then describe those")
     args = ap.parse_args(argv)
     out = args.out or Path("outputs") / "quality" / f"seed{args.seed}"
-    b = BUDGETS[args.budget]
+    base = b = BUDGETS[args.budget]
     from viewseg.model.runtime import DEVICE_NAMES, is_device_name
 
     if not is_device_name(args.device):
@@ -456,6 +478,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.ablation_steps < 1:
             ap.error(f"--ablation-steps must be >= 1, got {args.ablation_steps}")
         b = replace(b, ablation_steps=args.ablation_steps)
+    for opt in ("pretrain", "finetune"):
+        steps = getattr(args, f"{opt}_steps")
+        if steps is not None:
+            if steps < 1:
+                ap.error(f"--{opt}-steps must be >= 1, got {steps}")
+            b = replace(b, **{f"{opt}_steps": steps})
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     log = lambda m: print(f"[quality {time.perf_counter() - t0:7.0f} s] {m}", flush=True)  # noqa: E731
@@ -463,7 +491,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.ablations_only:
         seg2d = train_seg2d(out, b, args.preset, log, args.device)
         return _ablations(Evaluator(out, b, {"seg2d": seg2d}, log, args.device), args, t0)
-    runs = train_all(out, b, args.preset, log, args.device)
+    runs = train_all(out, b, args.preset, log, args.device, run_names(b, base))
     ev = Evaluator(out, b, runs, log, args.device)
     results = evaluate_all(ev)
     if b.figures:
@@ -477,6 +505,7 @@ def main(argv: list[str] | None = None) -> int:
     settings = {"seed": args.seed, "budget": args.budget, **asdict(b), "preset": args.preset,
                 "test_rooms": _rooms(out, b)[2], "pretrain_rooms": _rooms(out, b)[0],
                 "finetune_rooms": _rooms(out, b)[1], "label_set": results["finetuned"].label_set,
+                "runs": {k: str(v.relative_to(out)) for k, v in runs.items()},
                 "wall_time_min": wall, "total_time_min": sum(stages.values()) / 60, "stage_seconds": stages,
                 "machine": f"{os.uname().nodename} ({os.cpu_count()} cores)",
                 "device": str(ev.device),

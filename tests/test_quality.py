@@ -4,6 +4,7 @@ import importlib.util
 import json
 import os
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -56,6 +57,7 @@ def test_quality_benchmark_smoke(tmp_path, capsys):
         assert m["num_pairs"] == 3 and m["num_resamples"] == 50
     text = (out / "results.md").read_text()
     assert "4 source views vs 1" in text and "min wall time" in text and "paper's noisy-camera table" in text
+    assert "ViewSeg 2 pre-training + 2 fine-tuning steps" in text and settings["runs"]["finetune"] == "runs/finetune"
     noise_paper = doc["findings"][2]
     assert (noise_paper["a"], noise_paper["b"]) == ("noise10@10", "pretrained@10")
     assert (out / "robustness.png").stat().st_size > 1000
@@ -132,3 +134,34 @@ def test_every_ablation_changes_the_preset():
         cfg = apply_overrides(preset("cpu-quality"), sets)  # a key or value that is off raises ConfigError
         assert (cfg != base) == bool(sets), name
         assert init or name == "no encoder init", name
+
+
+def test_step_overrides_train_runs_of_their_own(tmp_path, monkeypatch, capsys):
+    quality = load_quality()
+    full = quality.BUDGETS["full"]
+    default = {"seg2d": "seg2d", "pretrain": "pretrain", "finetune": "finetune", "finetune-noise10": "finetune-noise10"}
+    assert quality.run_names(full, full) == default
+    longer = replace(full, finetune_steps=600)
+    assert quality.run_names(longer, full) == {**default, "finetune": "finetune-p800-f600",
+                                               "finetune-noise10": "finetune-noise10-p800-f600"}
+    shorter = replace(full, pretrain_steps=400)
+    assert quality.run_names(shorter, full) == {**default, "pretrain": "pretrain-p400", "finetune": "finetune-p400",
+                                                "finetune-noise10": "finetune-noise10-p400"}
+    # the trainers get the counts and the folders; the fine-tunings start from the pre-training of these counts
+    calls = []
+    monkeypatch.setattr(quality, "_run", lambda cmd, log, out, stage: calls.append(cmd))
+    monkeypatch.setattr(quality, "_rooms", lambda out, b: (["p"], ["f"], ["t"]))
+    both = replace(full, pretrain_steps=400, finetune_steps=600)
+    paths = quality.train_all(tmp_path, both, "cpu-quality", print, "cpu", quality.run_names(both, full))
+    runs = tmp_path / "runs"
+    assert paths["finetune-noise10"] == runs / "finetune-noise10-p400-f600"
+    opt = [dict(zip(c[1::], c[2::])) for c in calls]  # option -> the word after it
+    assert calls[0][0].endswith("viewseg-train-2d") and opt[0]["--steps"] == "1500"
+    assert opt[1]["--out"] == str(runs / "pretrain-p400") and opt[1]["--steps"] == "400"
+    for o, name, noise in ((opt[2], "finetune-p400-f600", "0"), (opt[3], "finetune-noise10-p400-f600", "10")):
+        assert o["--out"] == str(runs / name) and o["--steps"] == "600" and o["--camera-noise-deg"] == noise
+        assert o["--init-from"] == str(runs / "pretrain-p400")
+    for bad in (["--finetune-steps", "0"], ["--pretrain-steps", "-3"]):
+        with pytest.raises(SystemExit) as e:
+            quality.main([*bad, "--budget", "smoke"])
+        assert e.value.code == 2 and f"{bad[0]} must be >= 1, got {bad[1]}" in capsys.readouterr().err
