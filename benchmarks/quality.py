@@ -474,11 +474,7 @@ def main(argv: list[str] | None = None) -> int:
 
     if not is_device_name(args.device):
         ap.error(f"--device must be {DEVICE_NAMES}, got {args.device!r}")
-    if args.ablation_steps is not None:
-        if args.ablation_steps < 1:
-            ap.error(f"--ablation-steps must be >= 1, got {args.ablation_steps}")
-        b = replace(b, ablation_steps=args.ablation_steps)
-    for opt in ("pretrain", "finetune"):
+    for opt in ("ablation", "pretrain", "finetune"):  # --<opt>-steps overrides the budget's <opt>_steps
         steps = getattr(args, f"{opt}_steps")
         if steps is not None:
             if steps < 1:
