@@ -60,7 +60,7 @@ test: install
 # bootstrap intervals; 171 min measured on 2 CPU cores without AMX (README, "Quality").
 # Results in outputs/quality/seed$(SEED)/results.md. DEVICE: auto (CUDA when there is one), cpu, cuda or cuda:N.
 # QUALITY_ARGS: more options of benchmarks/quality.py, e.g. "--finetune-steps 600" (runs of their own beside the
-# default ones, in the same folder).
+# default ones, in the same folder, and results-p<P>-f<F>.md beside results.md).
 SEED ?= 0
 DEVICE ?= auto
 QUALITY_ARGS ?=

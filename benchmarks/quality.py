@@ -29,7 +29,10 @@ The four findings, each as ``a - b`` over the test pairs with a paired percentil
 Output folder: ``results.md`` and ``results.json`` (every metric row, the findings, the settings and the wall
 time), ``timings.json`` (each stage's seconds, summed over the invocations on the folder, also in
 ``results.md``), ``robustness.png`` (clean- and noise-trained at 0, 2.5, 5, 7.5 and 10 deg), ``figures/`` (the paper's
-panels for the first test pairs), plus ``scenes/``, ``dataset/``, ``runs/`` and ``eval/``.
+panels for the first test pairs), plus ``scenes/``, ``dataset/``, ``runs/`` and ``eval/``. With other
+``--pretrain-steps P`` / ``--finetune-steps F`` than the budget's, the runs, the evaluation rows and these outputs
+carry the counts (``runs/finetune-p800-f600``, ``results-p800-f600.md``, ...: :func:`length_tags`), so such a run
+in the folder of a finished benchmark reuses its data, 2D network and baselines and replaces none of its files.
 """
 
 from __future__ import annotations
@@ -188,13 +191,23 @@ def train_seg2d(out: Path, b: Budget, preset: str, log, device: str = "auto") ->
     return run
 
 
+def length_tags(b: Budget, base: Budget) -> tuple[str, str]:
+    """(pre-training tag, fine-tuning tag): ``""`` at ``base``'s step counts (the named budget's), else the counts
+    that differ, ``-p<P>`` and ``-p<P>`` or ``-p<P>-f<F>``. They suffix the names of the runs, the evaluation rows
+    and the outputs of a benchmark run with other ``--pretrain-steps`` / ``--finetune-steps``, so that it sits
+    beside the default one in the same folder and replaces none of its files."""
+    p = "" if b.pretrain_steps == base.pretrain_steps else f"-p{b.pretrain_steps}"
+    f = p if b.finetune_steps == base.finetune_steps else f"-p{b.pretrain_steps}-f{b.finetune_steps}"
+    return p, f
+
+
 def run_names(b: Budget, base: Budget) -> dict[str, str]:
     """Folder names under ``runs/`` of the benchmark's trainings. At ``base``'s step counts (the named budget's):
     ``seg2d``, ``pretrain``, ``finetune``, ``finetune-noise10``. With other ``--pretrain-steps`` or
-    ``--finetune-steps`` the names carry the counts (``pretrain-p400``, ``finetune-p400-f600``, ...), so a rerun
-    with other lengths trains new runs on their own schedules next to the old ones instead of resuming them."""
-    p = "" if b.pretrain_steps == base.pretrain_steps else f"-p{b.pretrain_steps}"
-    f = p if b.finetune_steps == base.finetune_steps else f"-p{b.pretrain_steps}-f{b.finetune_steps}"
+    ``--finetune-steps`` the names carry the counts (:func:`length_tags`: ``pretrain-p400``,
+    ``finetune-p400-f600``, ...), so a rerun with other lengths trains new runs on their own schedules next to the
+    old ones instead of resuming them."""
+    p, f = length_tags(b, base)
     return {"seg2d": "seg2d", "pretrain": f"pretrain{p}", "finetune": f"finetune{f}",
             "finetune-noise10": f"finetune-noise10{f}"}
 
@@ -211,10 +224,11 @@ def train_all(out: Path, b: Budget, preset: str, log, device: str = "auto",
     train_seg2d(out, b, preset, log, device)
     train = [_bin("viewseg-train"), "--data", data, "--preset", preset, *common]
     _run([*train, "--scenes", *pre, "--out", str(paths["pretrain"]), "--steps", str(b.pretrain_steps),
-          "--init-encoder-from", str(paths["seg2d"])], log, out, "pre-training")
+          "--init-encoder-from", str(paths["seg2d"])], log, out,
+         "pre-training" + ("" if names["pretrain"] == "pretrain" else f" {names['pretrain']}"))
     for key, noise in (("finetune", "0"), ("finetune-noise10", "10")):
         _run([*train, "--scenes", *ft, "--out", str(paths[key]), "--steps", str(b.finetune_steps),
-              "--init-from", str(paths["pretrain"]), "--camera-noise-deg", noise], log, out, f"fine-tuning {key}")
+              "--init-from", str(paths["pretrain"]), "--camera-noise-deg", noise], log, out, f"fine-tuning {names[key]}")
     return paths
 
 
@@ -258,33 +272,35 @@ class Evaluator:
                 "test_rooms": _rooms(self.out, b)[2], "pairs_per_room": b.test_pairs_per_room,
                 "size": [b.eval_width, b.eval_height], "device": self.device.type, **options}
 
-    def row(self, name: str, make, key: dict):
+    def row(self, name: str, make, key: dict, stem: str | None = None):
         """The EvalResult of ``make() -> (EvalResult, stuff_ids)``, or the saved one if it was made with the same
-        ``key`` (:meth:`key`)."""
+        ``key`` (:meth:`key`); kept as ``results[name]``, saved as ``eval/<stem>.*`` (default: ``name``)."""
+        stem = stem or name
         from viewseg.core.io import write_json
         from viewseg.eval.bootstrap import load_pairs, save_pairs
         from viewseg.eval.evaluate import EvalResult
 
-        path, meta = self.out / "eval" / f"{name}.npz", self.out / "eval" / f"{name}.json"
+        path, meta = self.out / "eval" / f"{stem}.npz", self.out / "eval" / f"{stem}.json"
         doc = json.loads(meta.read_text()) if path.is_file() and meta.is_file() else None
         if doc is not None and doc.get("key") != key:
-            self.log(f"{name}: the saved evaluation is of another checkpoint or settings; evaluating again")
+            self.log(f"{stem}: the saved evaluation is of another checkpoint or settings; evaluating again")
             doc = None
         if doc is not None:
             res = EvalResult.from_dict(doc)
             res.per_pair = load_pairs(path, stuff_ids=doc["stuff_ids"])
         else:
-            with timed(self.out, f"evaluation {name}"):
+            with timed(self.out, f"evaluation {stem}"):
                 res, stuff = make()
             path.parent.mkdir(parents=True, exist_ok=True)
             save_pairs(path, res.per_pair)
             write_json(meta, {**res.to_dict(), "stuff_ids": sorted(stuff), "key": key})
         self.results[name] = res
-        self.log(f"{name}: mIoU {res.semantic.miou:.2f}, IoU^T {res.semantic.iou_things:.2f}, "
+        self.log(f"{stem}: mIoU {res.semantic.miou:.2f}, IoU^T {res.semantic.iou_things:.2f}, "
                  f"depth L1 {res.depth.l1:.3f} m ({res.num_pairs} pairs)")
         return res
 
-    def viewseg(self, name: str, run: Path, noise_deg: float = 0.0, max_sources=None, save=None):
+    def viewseg(self, name: str, run: Path, noise_deg: float = 0.0, max_sources=None, save=None,
+                stem: str | None = None):
         from viewseg.eval.evaluate import evaluate, load_model
         from viewseg.trajectories.noise import CameraNoise
 
@@ -293,7 +309,7 @@ class Evaluator:
             ds = self.dataset(cfg, max_sources)
             noise = CameraNoise(rotation_deg=noise_deg) if noise_deg > 0 else None
             return evaluate(model, ds, noise, save_dir=save, progress=False), ds.label_set.stuff_ids
-        return self.row(name, make, self.key(run, noise_deg=noise_deg, max_sources=max_sources))
+        return self.row(name, make, self.key(run, noise_deg=noise_deg, max_sources=max_sources), stem)
 
     def baseline(self, variant: str):
         from viewseg.eval.baselines import evaluate_baselines
@@ -308,17 +324,19 @@ class Evaluator:
         return self.row(variant, make, self.key(self.runs["seg2d"], baseline=variant))
 
 
-def evaluate_all(ev: Evaluator) -> dict:
-    """Every row of the benchmark: name -> EvalResult."""
-    runs = ev.runs
-    ev.viewseg("pretrained", runs["pretrain"])
-    ev.viewseg("pretrained@10", runs["pretrain"], 10.0)
-    ev.viewseg("finetuned", runs["finetune"], save=ev.out / "predictions" / "finetuned")
-    ev.viewseg("finetuned-1view", runs["finetune"], max_sources=1)
+def evaluate_all(ev: Evaluator, tags: tuple[str, str] = ("", "")) -> dict:
+    """Every row of the benchmark: name -> EvalResult. The rows of the pre-trained model are saved as
+    ``eval/<name><tags[0]>``, those of the fine-tuned ones as ``eval/<name><tags[1]>`` (:func:`length_tags`), the
+    baselines' (which depend on the 2D network only) as ``eval/<name>``."""
+    runs, (p, f) = ev.runs, tags
+    ev.viewseg("pretrained", runs["pretrain"], stem=f"pretrained{p}")
+    ev.viewseg("pretrained@10", runs["pretrain"], 10.0, stem=f"pretrained@10{p}")
+    ev.viewseg("finetuned", runs["finetune"], save=ev.out / "predictions" / f"finetuned{f}", stem=f"finetuned{f}")
+    ev.viewseg("finetuned-1view", runs["finetune"], max_sources=1, stem=f"finetuned-1view{f}")
     for level in LEVELS[1:]:
-        ev.viewseg(f"finetuned@{level:g}", runs["finetune"], level)
+        ev.viewseg(f"finetuned@{level:g}", runs["finetune"], level, stem=f"finetuned@{level:g}{f}")
     for level in LEVELS:
-        ev.viewseg(f"noise10@{level:g}", runs["finetune-noise10"], level)
+        ev.viewseg(f"noise10@{level:g}", runs["finetune-noise10"], level, stem=f"noise10@{level:g}{f}")
     for v in ("cloudseg", "oracle"):
         ev.baseline(v)
     results = dict(ev.results)
@@ -398,17 +416,19 @@ def time_by_stage(timings: dict[str, float]) -> list[str]:
     return lines
 
 
-def write_outputs(out: Path, results: dict, found: list[dict], settings: dict, b: Budget) -> None:
+def write_outputs(out: Path, results: dict, found: list[dict], settings: dict, b: Budget, tag: str = "") -> None:
+    """``results<tag>.md``, ``results<tag>.json`` and ``robustness<tag>.png`` (``tag``: the fine-tuning tag of
+    :func:`length_tags`, ``""`` at the budget's step counts)."""
     from viewseg.core.io import write_json, write_text
     from viewseg.eval.metrics import markdown_table
     from viewseg.eval.robustness import RobustnessResult, RobustnessRow, StudySettings, plot_study
 
     rows = {k: v for k, v in results.items() if k != "finetuned@0"}
-    write_json(out / "results.json", {"settings": settings, "findings": found,
+    write_json(out / f"results{tag}.json", {"settings": settings, "findings": found,
                                       "rows": {k: v.to_dict() for k, v in rows.items()}})
     oracle = results["oracle"].semantic.miou
     lines = [f"# Quality benchmark, seed {settings['seed']}", "",
-             f"{settings['total_time_min']:.1f} min in its stages over all invocations on this folder (this "
+             f"{settings['total_time_min']:.1f} min in the stages of all invocations on this folder (this "
              f"invocation {settings['wall_time_min']:.1f} min wall time) on {settings['machine']}, device "
              f"{settings['device']}; {results['finetuned'].num_pairs} test pairs from rooms "
              f"{', '.join(settings['test_rooms'])} at {b.eval_width}x{b.eval_height} "
@@ -430,14 +450,14 @@ def write_outputs(out: Path, results: dict, found: list[dict], settings: dict, b
                   f"(the paper on Replica: 30.2 / 56.2 = 54%).", "",
               "## Time by stage (summed over every invocation on this output folder: timings.json)", "",
               *time_by_stage(settings["stage_seconds"])]
-    write_text(out / "results.md", "\n".join(lines) + "\n")
+    write_text(out / f"results{tag}.md", "\n".join(lines) + "\n")
     study = RobustnessResult(
         rows=[RobustnessRow.of(m, str(m), a, results[f"{key}@{a:g}"]) for m, key in
               (("clean-trained", "finetuned"), ("noise-trained (10 deg)", "noise10")) for a in LEVELS],
         models=["clean-trained", "noise-trained (10 deg)"], levels=list(LEVELS),
         settings=StudySettings(str(out / "dataset"), settings["test_rooms"], None, b.eval_width, b.eval_height,
                                None, 0, 0.0))
-    plot_study(study, out / "robustness.png")
+    plot_study(study, out / f"robustness{tag}.png")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -465,8 +485,9 @@ def main(argv: list[str] | None = None) -> int:
         ap.add_argument(f"--{opt}-steps", type=int, default=None, metavar="N",
                         help=f"steps of {what} (default: the budget's, {getattr(BUDGETS['full'], opt + '_steps')} "
                              f"for full); other counts train runs of their own, runs/{opt}-p<P>"
-                             f"{'-f<F>' if opt == 'finetune' else ''}, beside the default ones; results.md/json "
-                             f"and eval/ then describe those")
+                             f"{'-f<F>' if opt == 'finetune' else ''}, and write results-p<P>[-f<F>].md/.json, "
+                             f"robustness-..., figures-... and eval/<row>-p<P>[-f<F>].*, beside the default "
+                             f"run's, which stay as they are")
     args = ap.parse_args(argv)
     out = args.out or Path("outputs") / "quality" / f"seed{args.seed}"
     base = b = BUDGETS[args.budget]
@@ -487,12 +508,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.ablations_only:
         seg2d = train_seg2d(out, b, args.preset, log, args.device)
         return _ablations(Evaluator(out, b, {"seg2d": seg2d}, log, args.device), args, t0)
+    tags = length_tags(b, base)
     runs = train_all(out, b, args.preset, log, args.device, run_names(b, base))
     ev = Evaluator(out, b, runs, log, args.device)
-    results = evaluate_all(ev)
+    results = evaluate_all(ev, tags)
+    tag = tags[1]
     if b.figures:
-        _run([_bin("viewseg-figures"), str(out / "predictions" / "finetuned"), str(out / "dataset"), "--out",
-              str(out / "figures"), "--max", str(b.figures), "--no-progress"], log, out, "figures")
+        _run([_bin("viewseg-figures"), str(out / "predictions" / f"finetuned{tag}"), str(out / "dataset"), "--out",
+              str(out / f"figures{tag}"), "--max", str(b.figures), "--no-progress"], log, out, f"figures{tag}")
     found = findings(results, args.resamples, args.seed)
     wall = (time.perf_counter() - t0) / 60
     from viewseg.core.io import read_json
@@ -506,8 +529,8 @@ def main(argv: list[str] | None = None) -> int:
                 "machine": f"{os.uname().nodename} ({os.cpu_count()} cores)",
                 "device": str(ev.device),
                 "command": " ".join(["python benchmarks/quality.py", *(argv if argv is not None else sys.argv[1:])])}
-    write_outputs(out, results, found, settings, b)
-    print((out / "results.md").read_text())
+    write_outputs(out, results, found, settings, b, tag)
+    print((out / f"results{tag}.md").read_text())
     print(f"quality: {wall:.1f} min wall time in this invocation, {settings['total_time_min']:.1f} min in the "
           f"stages of all invocations on {out} (timings.json); results in {out}")
     return _ablations(ev, args, t0) if args.ablations else 0

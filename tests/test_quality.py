@@ -83,6 +83,28 @@ def test_quality_benchmark_smoke(tmp_path, capsys):
     assert "| preset |" in abl and "| relu density |" in abl
     assert "relu" in (out / "runs" / "ablation3-relu-density" / "config.yaml").read_text()
     assert "3 steps each" in abl and "steps: 3\n" in (out / "runs" / "ablation3-preset" / "config.yaml").read_text()
+    # another fine-tuning length in the same folder: its own runs, rows and outputs beside the default ones, which
+    # stay; the pre-trained model's and the baselines' rows are reused
+    before = {f: (out / f).read_bytes() for f in ("results.md", "results.json", "eval/finetuned.json",
+                                                  "eval/noise10@10.npz")}
+    capsys.readouterr()
+    assert quality.main(["--seed", "3", "--out", str(out), "--budget", "smoke", "--preset", "cpu-tiny",
+                         "--resamples", "50", "--finetune-steps", "3"]) == 0
+    assert {f: (out / f).read_bytes() for f in before} == before
+    longer = json.loads((out / "results-p2-f3.json").read_text())
+    assert longer["settings"]["runs"]["finetune-noise10"] == "runs/finetune-noise10-p2-f3"
+    assert "steps: 3\n" in (out / "runs" / "finetune-p2-f3" / "config.yaml").read_text()
+    assert "2 pre-training + 3 fine-tuning steps" in (out / "results-p2-f3.md").read_text()
+    assert longer["rows"]["pretrained"] == json.loads((out / "results.json").read_text())["rows"]["pretrained"]
+    saved = json.loads((out / "eval" / "finetuned-p2-f3.json").read_text())
+    assert "/runs/finetune-p2-f3/" in saved.pop("key")["checkpoint"]
+    saved.pop("stuff_ids")
+    assert longer["rows"]["finetuned"] == saved
+    times3 = json.loads((out / "timings.json").read_text())
+    assert "fine-tuning finetune-noise10-p2-f3" in times3 and "evaluation noise10@7.5-p2-f3" in times3
+    assert times3["evaluation pretrained"] == times2["evaluation pretrained"]  # reused
+    assert times3["evaluation cloudseg"] == times2["evaluation cloudseg"]
+    assert (out / "robustness-p2-f3.png").stat().st_size > 1000 and list((out / "figures-p2-f3").glob("*.png"))
 
 
 def test_time_by_stage_and_timed(tmp_path):
