@@ -228,7 +228,8 @@ def train_all(out: Path, b: Budget, preset: str, log, device: str = "auto",
          "pre-training" + ("" if names["pretrain"] == "pretrain" else f" {names['pretrain']}"))
     for key, noise in (("finetune", "0"), ("finetune-noise10", "10")):
         _run([*train, "--scenes", *ft, "--out", str(paths[key]), "--steps", str(b.finetune_steps),
-              "--init-from", str(paths["pretrain"]), "--camera-noise-deg", noise], log, out, f"fine-tuning {names[key]}")
+              "--init-from", str(paths["pretrain"]), "--camera-noise-deg", noise], log, out,
+             f"fine-tuning {names[key]}")
     return paths
 
 
@@ -275,11 +276,11 @@ class Evaluator:
     def row(self, name: str, make, key: dict, stem: str | None = None):
         """The EvalResult of ``make() -> (EvalResult, stuff_ids)``, or the saved one if it was made with the same
         ``key`` (:meth:`key`); kept as ``results[name]``, saved as ``eval/<stem>.*`` (default: ``name``)."""
-        stem = stem or name
         from viewseg.core.io import write_json
         from viewseg.eval.bootstrap import load_pairs, save_pairs
         from viewseg.eval.evaluate import EvalResult
 
+        stem = stem or name
         path, meta = self.out / "eval" / f"{stem}.npz", self.out / "eval" / f"{stem}.json"
         doc = json.loads(meta.read_text()) if path.is_file() and meta.is_file() else None
         if doc is not None and doc.get("key") != key:
@@ -328,15 +329,18 @@ def evaluate_all(ev: Evaluator, tags: tuple[str, str] = ("", "")) -> dict:
     """Every row of the benchmark: name -> EvalResult. The rows of the pre-trained model are saved as
     ``eval/<name><tags[0]>``, those of the fine-tuned ones as ``eval/<name><tags[1]>`` (:func:`length_tags`), the
     baselines' (which depend on the 2D network only) as ``eval/<name>``."""
-    runs, (p, f) = ev.runs, tags
-    ev.viewseg("pretrained", runs["pretrain"], stem=f"pretrained{p}")
-    ev.viewseg("pretrained@10", runs["pretrain"], 10.0, stem=f"pretrained@10{p}")
-    ev.viewseg("finetuned", runs["finetune"], save=ev.out / "predictions" / f"finetuned{f}", stem=f"finetuned{f}")
-    ev.viewseg("finetuned-1view", runs["finetune"], max_sources=1, stem=f"finetuned-1view{f}")
+    def row(name: str, run: str, *args, **kwargs):  # the row of runs[run], saved under its length tag
+        tag = tags[0] if run == "pretrain" else tags[1]
+        return ev.viewseg(name, ev.runs[run], *args, stem=name + tag, **kwargs)
+
+    row("pretrained", "pretrain")
+    row("pretrained@10", "pretrain", 10.0)
+    row("finetuned", "finetune", save=ev.out / "predictions" / f"finetuned{tags[1]}")
+    row("finetuned-1view", "finetune", max_sources=1)
     for level in LEVELS[1:]:
-        ev.viewseg(f"finetuned@{level:g}", runs["finetune"], level, stem=f"finetuned@{level:g}{f}")
+        row(f"finetuned@{level:g}", "finetune", level)
     for level in LEVELS:
-        ev.viewseg(f"noise10@{level:g}", runs["finetune-noise10"], level, stem=f"noise10@{level:g}{f}")
+        row(f"noise10@{level:g}", "finetune-noise10", level)
     for v in ("cloudseg", "oracle"):
         ev.baseline(v)
     results = dict(ev.results)
