@@ -322,4 +322,28 @@ def load_encoder_from(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[s
                               f"unexpected {unexpected[:4]}, other shapes {sorted(bad)[:4]}")
     encoder.load_state_dict(theirs)
     log(f"init-encoder-from {ckpt.path}: {len(theirs)} encoder tensors ({arch}, step {ckpt.step})")
-    return len(theirs)
+    return len(theirs) + _load_semantic_skip(model, ckpt, log)
+
+
+def _load_semantic_skip(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[str], None]) -> int:
+    """Copy a 2D network's ``classifier`` (1x1 convolution C -> K) into the semantic skip (``lin_sem``) of every
+    implicit function of ``model`` that has one; returns the number of tensors copied. CheckpointError naming the
+    file when the model has a skip and the checkpoint's classifier is missing or has another number of classes."""
+    mlps = [m for m in model.modules() if getattr(m, "lin_sem", None) is not None]
+    if not mlps:
+        return 0
+    w, b = ckpt.model.get("classifier.weight"), ckpt.model.get("classifier.bias")
+    if w is None or b is None:
+        raise CheckpointError(f"{ckpt.path}: has no classifier.* weights (method {ckpt.config.get('method')!r}) for "
+                              f"model.semantic_skip: initialise the encoder from a 2D segmentation (seg2d) run")
+    lin = mlps[0].lin_sem
+    if tuple(w.shape[:2]) != tuple(lin.weight.shape) or tuple(b.shape) != tuple(lin.bias.shape):
+        raise CheckpointError(f"{ckpt.path}: its classifier maps {w.shape[1]} channels to {w.shape[0]} classes; "
+                              f"model.semantic_skip needs {lin.weight.shape[1]} -> {lin.weight.shape[0]}")
+    with torch.no_grad():
+        for m in mlps:
+            m.lin_sem.weight.copy_(w.reshape(lin.weight.shape))
+            m.lin_sem.bias.copy_(b)
+    log(f"init-encoder-from {ckpt.path}: its classifier ({w.shape[0]} classes) as the semantic skip of "
+        f"{len(mlps)} implicit function(s)")
+    return 2 * len(mlps)

@@ -107,6 +107,13 @@ class ModelConfig:
     parameters not trained; detectron2's FrozenBatchNorm), as the official code does at batch size 1. Meant
     with a pretrained encoder (``--init-encoder-from``): a random encoder's BN statistics are 0 / 1."""
 
+    semantic_skip: bool = False
+    """Add to the implicit function's semantic logits at every point the mean over source views of a linear 2D
+    classifier (``lin_sem``, C -> K) of the view's feature sampled at the point's projection: CloudSeg's lifted 2D
+    labels inside the radiance field, which then only has to learn where the surfaces are and what to correct.
+    ``--init-encoder-from`` a 2D segmentation run copies that run's classifier into ``lin_sem`` (otherwise it
+    starts at zero, the paper's model). Not in the paper: the paper preset keeps it off."""
+
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
             raise ValueError(f"backbone must be one of {BACKBONES}, got {self.backbone!r}")
@@ -132,6 +139,8 @@ class ModelConfig:
         if self.density_activation not in DENSITY_ACTIVATIONS:
             raise ValueError(f"density_activation must be one of {DENSITY_ACTIVATIONS}, "
                              f"got {self.density_activation!r}")
+        if self.semantic_skip and self.released_quirk:
+            raise ValueError("semantic_skip needs released_quirk off (the released model has no such layer)")
         if not self.depth_weight >= 0:
             raise ValueError(f"depth_weight must be >= 0, got {self.depth_weight}")
 

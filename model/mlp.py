@@ -8,6 +8,7 @@ Per source view j, for every point x (paper Sec. 3.2, supplementary):
     remaining trunk blocks on h (none with the defaults 5 = 3 + 2)
     rgb, sigma = sigmoid / relu of rgb_out(relu(rgb_head(h)))           n_head_blocks blocks (sigma: softplus option)
     logits     = sem_out(relu(sem_head(h)))                              n_head_blocks blocks
+    (semantic_skip) logits += mean_j lin_sem(phi_j(x))                    a 2D classifier on each view's feature
 
 Residual block: ``x + fc_1(relu(fc_0(relu(x))))`` with fc_1 zero-initialised (so each block starts as identity).
 
@@ -20,6 +21,8 @@ first ``n_head_blocks - 1`` blocks of each branch are then unused (the official 
 Latent terms: every ``lin_z[i](phi)`` is linear in phi, and bilinear sampling is a convex combination, so the fast path
 applies the stacked lin_z weights to the (small) feature map BEFORE sampling and adds the biases after (an
 out-of-view point has phi = 0 so its term is the bias alone). :meth:`ResnetFC.latent_terms` is the direct form.
+The semantic skip's ``lin_sem`` is linear in phi too: its K rows are stacked below the lin_z rows, so its terms
+arrive as the last K channels of the latent terms.
 """
 
 from __future__ import annotations
@@ -72,8 +75,11 @@ class ResnetFC(nn.Module):
         n_head_blocks: int,
         released_quirk: bool = False,
         density_activation: str = "relu",
+        semantic_skip: bool = False,
     ):
         super().__init__()
+        if semantic_skip and released_quirk:
+            raise ValueError("semantic_skip is not part of the released model: it needs released_quirk=False")
         if density_activation not in ("relu", "softplus"):
             raise ValueError(f"density_activation must be relu or softplus, got {density_activation!r}")
         self.density = F.relu if density_activation == "relu" else F.softplus
@@ -89,20 +95,34 @@ class ResnetFC(nn.Module):
         self.sem_head = nn.ModuleList(ResidualBlock(hidden) for _ in range(n_head_blocks))
         self.rgb_out = _kaiming(nn.Linear(hidden, 4))  # rgb (3) + sigma (1)
         self.sem_out = _kaiming(nn.Linear(hidden, num_classes))
+        self.lin_sem = None
+        if semantic_skip:  # zero: the skip starts neutral unless initialised from a 2D classifier
+            self.lin_sem = nn.Linear(d_latent, num_classes)
+            nn.init.zeros_(self.lin_sem.weight)
+            nn.init.zeros_(self.lin_sem.bias)
+
+    @property
+    def skip_dim(self) -> int:
+        """Channels of the semantic skip at the end of the latent terms: K with ``semantic_skip``, else 0."""
+        return 0 if self.lin_sem is None else self.lin_sem.out_features
 
     @property
     def latent_dim(self) -> int:
-        """Channels of the latent terms :meth:`forward` takes: combine_layer * hidden (hidden with the quirk)."""
-        return self.hidden if self.released_quirk else self.combine_layer * self.hidden
+        """Channels of the latent terms :meth:`forward` takes: combine_layer * hidden (hidden with the quirk), plus
+        K for the semantic skip."""
+        return (self.hidden if self.released_quirk else self.combine_layer * self.hidden) + self.skip_dim
 
     def latent_projection(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Stacked lin_z weights (latent_dim, C) and biases (latent_dim,): block i uses rows i*hidden:(i+1)*hidden;
-        with the quirk the terms are summed, so the weights are too."""
+        with the quirk the terms are summed, so the weights are too; the semantic skip's K rows come last."""
         weight = torch.cat([lin.weight for lin in self.lin_z], dim=0)  # (L * hidden, C)
         bias = torch.cat([lin.bias for lin in self.lin_z], dim=0)  # (L * hidden,)
         if self.released_quirk:
             weight = weight.unflatten(0, (-1, self.hidden)).sum(0)  # (hidden, C)
             bias = bias.unflatten(0, (-1, self.hidden)).sum(0)  # (hidden,)
+        if self.lin_sem is not None:
+            weight = torch.cat([weight, self.lin_sem.weight], dim=0)  # (L * hidden + K, C)
+            bias = torch.cat([bias, self.lin_sem.bias], dim=0)
         return weight, bias
 
     def latent_terms(self, z: torch.Tensor) -> torch.Tensor:
@@ -110,6 +130,8 @@ class ResnetFC(nn.Module):
         terms = [lin(z) for lin in self.lin_z]
         if self.released_quirk:
             return torch.stack(terms, dim=0).sum(0)
+        if self.lin_sem is not None:
+            terms.append(self.lin_sem(z))
         return torch.cat(terms, dim=-1)
 
     def forward(self, x: torch.Tensor, z_terms: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -121,6 +143,9 @@ class ResnetFC(nn.Module):
             rgb (B, N, 3) in [0, 1], sigma (B, N) >= 0, semantic logits (B, N, K).
         """
         h = self.lin_in(x)  # (B, V, N, hidden)
+        skip = None
+        if self.lin_sem is not None:
+            z_terms, skip = z_terms.split([z_terms.shape[-1] - self.skip_dim, self.skip_dim], dim=-1)
         if self.released_quirk:
             h = (h + z_terms).mean(dim=1)  # (B, N, hidden)
             rgb_h = self.rgb_head[-1](h)
@@ -142,5 +167,7 @@ class ResnetFC(nn.Module):
                 sem_h = block(sem_h)
         out = self.rgb_out(F.relu(rgb_h))  # (B, N, 4)
         logits = self.sem_out(F.relu(sem_h))  # (B, N, K)
+        if skip is not None:
+            logits = logits + skip.mean(dim=1)  # (B, N, K): the views' 2D logits at the point's projections
         return torch.sigmoid(out[..., :3]), self.density(out[..., 3]), logits
 

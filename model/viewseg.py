@@ -70,6 +70,7 @@ class ViewSeg(nn.Module, Method):
             n_head_blocks=cfg.n_head_blocks,
             released_quirk=cfg.released_quirk,
             density_activation=cfg.density_activation,
+            semantic_skip=cfg.semantic_skip,
         )
 
     def mlp(self, fine: bool) -> ResnetFC:

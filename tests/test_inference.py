@@ -57,6 +57,21 @@ def test_compacted_evaluation_of_every_sample_equals_the_exact_pass(model):
     assert runners[False].points_evaluated == n_rays * 16 and runners[True].points_evaluated == n_rays * 32
 
 
+def test_fast_path_with_the_semantic_skip_equals_the_exact_pass():
+    """The skip's K channels travel in the projected latent maps (and their bf16 copies) of the fast path too."""
+    torch.manual_seed(1)
+    m = ViewSeg(tiny_config(semantic_skip=True))
+    randomise_blocks(m)
+    for mlp in (m.mlp_coarse, m.mlp_fine):
+        torch.nn.init.normal_(mlp.lin_sem.weight, std=0.1)
+    m.eval()
+    fast, exact, _, _ = _fast_and_exact(m, InferenceConfig(precision="fp32", coarse_stages=3, termination=0.0,
+                                                           fine_keep=0.0))
+    for a, b in ((fast.coarse, exact.coarse), (fast.fine, exact.fine)):
+        torch.testing.assert_close(a.semantic_logits, b.semantic_logits, atol=1e-5, rtol=1e-4)
+    assert exact.fine.semantic_logits.std() > 0.01
+
+
 def test_fine_samples_are_kept_next_to_heavy_coarse_samples():
     t_c = torch.tensor([[[1.0, 2.0, 3.0, 4.0, 5.0]]])
     w_c = torch.tensor([[[0.0, 0.0, 0.9, 0.1, 0.0]]])

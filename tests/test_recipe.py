@@ -125,3 +125,89 @@ def test_encoder_initialised_from_a_2d_segmentation_run(tiny_dataset_dir, tmp_pa
     cfg.model = dataclasses.replace(cfg.model, backbone="resnet34")
     with pytest.raises(CheckpointError, match=r"last\.ckpt.*does not fit"):
         train(cfg, progress=False, log=lambda m: None)
+
+
+def test_semantic_skip_adds_the_views_mean_2d_logits():
+    """The fast path (lin_sem stacked into the projected maps) against the per-view reference, and the skip's part of
+    the logits against mean_j lin_sem(phi_j) computed directly from the reference's sampled features."""
+    from tests.reference.projection import sample_features_reference
+    from tests.reference.viewseg_query import query_points_reference
+    from tests.test_model import randomise_blocks, source_rig, tiny_config
+
+    torch.manual_seed(0)
+    model = ViewSeg(tiny_config(semantic_skip=True)).double().eval()
+    randomise_blocks(model)
+    for mlp in (model.mlp_coarse, model.mlp_fine):
+        assert mlp.latent_dim == 3 * 128 + 5
+        torch.nn.init.normal_(mlp.lin_sem.weight, std=0.1)
+        torch.nn.init.normal_(mlp.lin_sem.bias, std=0.1)
+    K, c2w = source_rig(3, torch.float64)
+    feats = model.encode(torch.rand(1, 3, 3, 48, 64, dtype=torch.float64))
+    pts = torch.rand(1, 9, 5, 3, dtype=torch.float64) * torch.tensor([4.0, 6.0, 2.5]) - torch.tensor([2.0, -0.5, 0.0])
+    vd = torch.nn.functional.normalize(torch.randn(1, 9, 3, dtype=torch.float64), dim=-1)
+    z = sample_features_reference(feats.features, pts.reshape(1, 45, 3), K[None], c2w[None], feats.image_size)
+    for fine in (False, True):
+        mlp = model.mlp(fine)
+        fast = model.query_points(feats, K[None], c2w[None], pts, vd, fine=fine)
+        ref = query_points_reference(model, feats, K[None], c2w[None], pts, vd, fine=fine)
+        for name in ("rgb", "sigma", "semantic_logits"):
+            torch.testing.assert_close(getattr(fast, name), getattr(ref, name), atol=1e-9, rtol=1e-9)
+        skip = (z @ mlp.lin_sem.weight.t() + mlp.lin_sem.bias).mean(dim=1).reshape(1, 9, 5, 5)  # (B, R, S, K)
+        w, b = mlp.lin_sem.weight.clone(), mlp.lin_sem.bias.clone()
+        with torch.no_grad():
+            mlp.lin_sem.weight.zero_(), mlp.lin_sem.bias.zero_()
+        plain = model.query_points(feats, K[None], c2w[None], pts, vd, fine=fine)
+        with torch.no_grad():
+            mlp.lin_sem.weight.copy_(w), mlp.lin_sem.bias.copy_(b)
+        assert skip.abs().max() > 0.05
+        torch.testing.assert_close(fast.semantic_logits - plain.semantic_logits, skip, atol=1e-9, rtol=1e-9)
+        torch.testing.assert_close(fast.sigma, plain.sigma)  # the skip touches the semantics only
+    with pytest.raises(ValueError, match="semantic_skip"):
+        ModelConfig(semantic_skip=True, released_quirk=True)
+
+
+def test_semantic_skip_initialised_from_the_2d_classifier(tiny_dataset_dir, tmp_path):
+    """--init-encoder-from a seg2d run copies its classifier into lin_sem; with one source view the skip's part of
+    the logits at points on the rays through pixel centres is then the 2D network's own logits at those pixels (its
+    1x1 classifier commutes with bilinear sampling; its upsampling samples pixel centres as the projection does)."""
+    from viewseg.eval.evaluate import load_model
+    from viewseg.model.checkpoint import load_checkpoint
+    from viewseg.train.cli import main_2d
+
+    seg = tmp_path / "seg2d"
+    assert main_2d(["--data", str(tiny_dataset_dir), "--out", str(seg), "--backbone", "resnet18", "--width", "64",
+                    "--height", "48", "--batch-size", "2", "--steps", "1", "--no-progress", "--device", "cpu",
+                    "--threads", "1"]) == 0
+    weights = load_checkpoint(seg).model
+    cfg = preset("cpu-tiny")
+    cfg.data.root, cfg.out_dir, cfg.cpu_threads = str(tiny_dataset_dir), str(tmp_path / "vs"), 1
+    cfg.optim = dataclasses.replace(cfg.optim, steps=0, preview_every=0)
+    cfg.model = dataclasses.replace(cfg.model, semantic_skip=True)
+    cfg.init_encoder_from = str(seg)
+    logs = []
+    model = train(cfg, progress=False, log=logs.append).model.eval()
+    for mlp in (model.mlp_coarse, model.mlp_fine):
+        assert torch.equal(mlp.lin_sem.weight, weights["classifier.weight"][:, :, 0, 0])
+        assert torch.equal(mlp.lin_sem.bias, weights["classifier.bias"])
+    assert any("semantic skip of 2 implicit function(s)" in m for m in logs)
+
+    net, _ = load_model(seg)  # the 2D network, eval mode
+    torch.manual_seed(0)
+    img = torch.rand(1, 3, 48, 64)
+    want = net(img).logits[0]  # (K, 48, 64)
+    K = torch.tensor([[[[55.4, 0.0, 32.0], [0.0, 55.4, 24.0], [0.0, 0.0, 1.0]]]])  # (1, 1, 3, 3)
+    c2w = torch.eye(4)[None, None]  # (1, 1, 4, 4)
+    ij = torch.tensor([[3, 5], [24, 32], [40, 61], [11, 47]])
+    u, v, z = ij[:, 1] + 0.5, ij[:, 0] + 0.5, 2.5
+    pts = torch.stack([(u - 32.0) / 55.4 * z, (v - 24.0) / 55.4 * z, torch.full_like(u, z)], dim=-1)[None, :, None]
+    feats = model.encode(img[None])
+    vd = torch.nn.functional.normalize(pts[:, :, 0], dim=-1)
+    with_skip = model.query_points(feats, K, c2w, pts, vd).semantic_logits[0, :, 0]  # (4, K)
+    with torch.no_grad():
+        model.mlp_coarse.lin_sem.weight.zero_(), model.mlp_coarse.lin_sem.bias.zero_()
+    without = model.query_points(feats, K, c2w, pts, vd).semantic_logits[0, :, 0]
+    torch.testing.assert_close(with_skip - without, want[:, ij[:, 0], ij[:, 1]].t(), atol=1e-4, rtol=1e-4)
+    # a checkpoint without a classifier (a ViewSeg run) cannot initialise the skip
+    cfg.out_dir, cfg.init_encoder_from = str(tmp_path / "vs2"), str(tmp_path / "vs")
+    with pytest.raises(CheckpointError, match="classifier"):
+        train(cfg, progress=False, log=lambda m: None)

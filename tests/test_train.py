@@ -350,6 +350,11 @@ def test_resume_names_the_settings_that_changed():
     assert _changed_settings(old_model, new_model, ("model",)) == ["model.a 1 -> 3"]
     assert _changed_settings(old_model, new_model, ("model",), absent_differs=True) == [
         "model.a 1 -> 3", "model.new <absent> -> 4", "model.gone 2 -> <absent>"]
+    # a field the checkpoint predates counts as its default: listed only when set to something else
+    assert _changed_settings(old_model, new_model, ("model",), absent_differs=True, defaults={"model": {"new": 4}}) \
+        == ["model.a 1 -> 3", "model.gone 2 -> <absent>"]
+    assert _changed_settings(old_model, new_model, ("model",), absent_differs=True, defaults={"model": {"new": 0}}) \
+        == ["model.a 1 -> 3", "model.new 0 -> 4", "model.gone 2 -> <absent>"]
 
 
 def test_resume_refuses_other_model_settings(resumed_runs, tiny_dataset_dir, capsys):

@@ -278,17 +278,19 @@ class _Absent:
 _ABSENT = _Absent()
 
 
-def _changed_settings(saved: dict, now: dict, sections=("data", "optim"), absent_differs: bool = False) -> list[str]:
+def _changed_settings(saved: dict, now: dict, sections=("data", "optim"), absent_differs: bool = False,
+                      defaults: dict | None = None) -> list[str]:
     """``section.field old -> new`` for every field of the ``sections`` of config ``now`` that differs from the
     checkpoint's ``saved`` config (both as ``dataclasses.asdict``).
 
     A field that only one of them has is skipped (a checkpoint from before the field existed), unless
     ``absent_differs``: then it is listed, its missing side shown as ``<absent>`` (used for the model settings,
-    which must match exactly).
+    which must match exactly). ``defaults`` ({section: {field: default}}) fills the fields the checkpoint lacks: a
+    field added later defaults to the behaviour from before it existed, so such a checkpoint was trained with it.
     """
     out = []
     for section in sections:
-        old_s, new_s = saved.get(section, {}), now.get(section, {})
+        old_s, new_s = {**(defaults or {}).get(section, {}), **saved.get(section, {})}, now.get(section, {})
         for k in [*new_s, *(k for k in old_s if k not in new_s)]:
             old, new = old_s.get(k, _ABSENT), new_s.get(k, _ABSENT)
             if old != new and (absent_differs or (old is not _ABSENT and new is not _ABSENT)):
@@ -314,7 +316,9 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
     if state is not None and state.config.get("method", "viewseg") != cfg.method:
         raise RunFolderError(f"{last_path}: is a {state.config.get('method', 'viewseg')!r} run, not {cfg.method!r}")
     cfg_dict = dataclasses.asdict(cfg)
-    model_diff = [] if state is None else _changed_settings(state.config, cfg_dict, ("model",), absent_differs=True)
+    model_diff = [] if state is None else _changed_settings(
+        state.config, cfg_dict, ("model",), absent_differs=True,
+        defaults={"model": dataclasses.asdict(type(cfg.model)())})  # a checkpoint from before a model field
     if model_diff:
         raise RunFolderError(f"{last_path}: was trained with other model settings ({', '.join(model_diff)}); "
                              f"resume with the same ones, or start a new run with --init-from")
