@@ -76,6 +76,8 @@ ABLATIONS = (
     ("+ depth loss 0.1", ["model.depth_weight=0.1"], True),
     ("semantic weight 1.0", ["model.semantic_weight=1.0"], True),
     ("no source-view rays", ["data.source_rays_per_image=0"], True),
+    ("samples over 0.1-10 m", ["model.far=10"], True),
+    ("no semantic skip", ["model.semantic_skip=false"], True),
 )
 
 

@@ -171,7 +171,7 @@ CPU_SMALL = TrainConfig(
 
 CPU_QUALITY = TrainConfig(
     model=ModelConfig(backbone="resnet34", num_classes=41, n_coarse=24, n_fine=24, density_activation="softplus",
-                      freeze_encoder_bn=False),
+                      freeze_encoder_bn=False, semantic_skip=True),
     data=DataConfig(width=128, height=96, rays_per_image=512, source_rays_per_image=64),
     optim=OptimConfig(lr=5e-4, steps=2000, warmup_steps=50, lr_schedule="cosine", final_lr_ratio=0.1,
                       log_every=10, checkpoint_every=100, keep_every=0, preview_every=500),
@@ -189,11 +189,20 @@ CPU_QUALITY = TrainConfig(
 * 512 target rays with 24 + 24 samples instead of 256 with 32 + 32: more supervised pixels per step (the rooms are
   small; 24 stratified samples over 0.1-20 m still bracket every surface for the fine pass). Measured at 300 steps:
   +0.17 mIoU [0.06, 0.27], depth unchanged, for 15-30% more time per step;
+* the semantic skip (``model.semantic_skip``, not in the paper): the semantic logits of every point get the mean
+  over source views of a linear 2D classifier of its sampled features, which ``--init-encoder-from`` copies from
+  the 2D network's classifier, so the field starts from the lifted 2D labels (CloudSeg's idea) and learns where
+  the surfaces are and what to correct. Measured 2026-12-20 (README, "Ablations of cpu-quality"): after 300
+  pre-training steps +1.03 mIoU [0.38, 1.94], IoU^T 10.8 -> 15.7; fine-tuned 300 steps on top, 18.15 vs 13.93
+  mIoU (+4.22 [3.34, 5.20]), depth unchanged (-0.012 m [-0.043, +0.020]): more than the 800 + 300 steps without it;
 * 50 warm-up steps, then a cosine decay to 0.1 x lr: the fresh implicit function on top of a pretrained encoder
   diverges less early and settles at the end of short runs. Measured at 300 pre-training steps (README,
   "Ablations of cpu-quality"): a trade, not a clear win: constant lr gave +0.89 mIoU and +0.078 m depth L1.
 
 Kept from the paper (measured 2026-12-20 at 300 pre-training steps, README "Ablations of cpu-quality"): the
+sampling range 0.1-20 m (0.1-10 m, which still holds the deepest of the benchmark's rooms at 9.1 m and halves the
+spacing of the coarse samples: +0.06 mIoU [-0.14, +0.26], depth +0.012 m [0.002, 0.023]: the depth error is not
+the samples' spacing), the
 semantic weight 0.04 (1.0 changed mIoU by -0.07 [-0.46, +0.38]) and the source-view rays (without them a step takes
 44% less time, but mIoU is 2.35 [1.46, 3.27] lower and IoU^T 10.8 -> 3.7; the paper: -2.8; with 532 steps, more
 time than the preset's 300, still 2.20 [1.37, 3.06] lower and depth 0.138 m worse).
@@ -263,7 +272,7 @@ PRESETS: dict[str, TrainConfig] = {"cpu-tiny": CPU_TINY, "cpu-small": CPU_SMALL,
 PRESET_HELP: dict[str, str] = {
     "cpu-tiny": "tests / smoke runs: resnet18, 64x48, 64 rays + 4x16 source rays, 8+8 samples, 4 steps",
     "cpu-small": "demo on 2 CPU cores: resnet34, 128x96, 256 rays + 4x64 source rays, 32+32 samples, 2000 steps",
-    "cpu-quality": "cpu-small made to learn: 512 rays, 24+24 samples, softplus density, "
+    "cpu-quality": "cpu-small made to learn: 512 rays, 24+24 samples, softplus density, semantic skip, "
                    "--init-encoder-from a viewseg-train-2d run, warm-up + cosine lr",
     "paper": "the paper on GPUs: resnet50, 1024x768, 1024 rays + 4x256 source rays, 64+64 samples, batch 1/GPU",
     "seg2d": "the baselines' 2D network (method seg2d): resnet34, 128x96 views, batch 8, 300 steps",
