@@ -58,7 +58,7 @@ def test_compacted_evaluation_of_every_sample_equals_the_exact_pass(model):
 
 
 def test_fast_path_with_the_semantic_skip_equals_the_exact_pass():
-    """The skip's K channels travel in the projected latent maps (and their bf16 copies) of the fast path too."""
+    """The skip's K channels travel in the projected latent maps of the fast path (fp32 runners here) too."""
     torch.manual_seed(1)
     m = ViewSeg(tiny_config(semantic_skip=True))
     randomise_blocks(m)
