@@ -31,7 +31,7 @@ time), ``timings.json`` (each stage's seconds, summed over the invocations on th
 ``results.md``), ``robustness.png`` (clean- and noise-trained at 0, 2.5, 5, 7.5 and 10 deg), ``figures/`` (the paper's
 panels for the first test pairs), plus ``scenes/``, ``dataset/``, ``runs/`` and ``eval/``. With other
 ``--pretrain-steps P`` / ``--finetune-steps F`` than the budget's, the runs, the evaluation rows and these outputs
-carry the counts (``runs/finetune-p800-f600``, ``results-p800-f600.md``, ...: :func:`length_tags`), so such a run
+carry the counts (``runs/finetune-p300-f600``, ``results-p300-f600.md``, ...: :func:`length_tags`), so such a run
 in the folder of a finished benchmark reuses its data, 2D network and baselines and replaces none of its files.
 """
 
@@ -108,8 +108,10 @@ BUDGETS = {
     # to 31.6 mIoU (+9.4 [+7.3, +10.7]) and CloudSeg from 13.1 to 20.2 (README, "Quality"). With 3 fine-tuning
     # rooms the whole run took 59 min on the 2-core Sapphire Rapids VM (bf16 on AMX; 12 of them lost to a test run
     # beside it). With 12 rooms and batch norms trained, seed 0 took 171 min on 2 cores without AMX (fp32, about
-    # 4.2 s per training step, 2.8 s per evaluated pair; README, "Quality").
-    "full": Budget(6, 12, 3, 40, 320, 240, seg2d_steps=1500, pretrain_steps=800, finetune_steps=300,
+    # 4.2 s per training step, 2.8 s per evaluated pair; README, "Quality"). 300 pre-training steps, not 800, since
+    # the semantic skip: on seed 0's test pairs 300 + 300 steps with it gave 18.15 mIoU fine-tuned, 800 + 300
+    # without it 17.9, for 500 steps (~30 min on 2 cores) less (README, "Semantic skip and sampling range").
+    "full": Budget(6, 12, 3, 40, 320, 240, seg2d_steps=1500, pretrain_steps=300, finetune_steps=300,
                    test_pairs_per_room=20, eval_width=64, eval_height=48, figures=4, ablation_steps=300),
     # the test suite's run: tiny sizes, minutes
     "smoke": Budget(1, 1, 1, 12, 128, 96, seg2d_steps=2, pretrain_steps=2, finetune_steps=2,

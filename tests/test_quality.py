@@ -164,8 +164,8 @@ def test_step_overrides_train_runs_of_their_own(tmp_path, monkeypatch, capsys):
     default = {"seg2d": "seg2d", "pretrain": "pretrain", "finetune": "finetune", "finetune-noise10": "finetune-noise10"}
     assert quality.run_names(full, full) == default
     longer = replace(full, finetune_steps=600)
-    assert quality.run_names(longer, full) == {**default, "finetune": "finetune-p800-f600",
-                                               "finetune-noise10": "finetune-noise10-p800-f600"}
+    assert quality.run_names(longer, full) == {**default, "finetune": "finetune-p300-f600",
+                                               "finetune-noise10": "finetune-noise10-p300-f600"}
     shorter = replace(full, pretrain_steps=400)
     assert quality.run_names(shorter, full) == {**default, "pretrain": "pretrain-p400", "finetune": "finetune-p400",
                                                 "finetune-noise10": "finetune-noise10-p400"}
