@@ -36,7 +36,8 @@ from viewseg.core.config import (ConfigError, apply_overrides, config_from_yaml,
                                  field_docs)
 from viewseg.train.config import TrainConfig, run_config_from_yaml, validate
 from viewseg.train.batches import ResumableSampler
-from viewseg.train.trainer import RunFolderError, _changed_settings, camera_noise, make_optimizer, noisy_sources
+from viewseg.train.trainer import (RunFolderError, _changed_settings, camera_noise, make_optimizer, noisy_sources,
+                                   noisy_step)
 from viewseg.trajectories.noise import CameraNoise, max_rotation_deg, perturb_sources
 from viewseg.core.camera import Intrinsics, project_points
 from viewseg.core.rotations import rotation_angle_deg
@@ -416,6 +417,45 @@ def test_noisy_sources_perturb_only_source_rotations(tiny_dataset_dir):
             ang = rotation_angle_deg(b.src_c2w[i, v, :3, :3].double().numpy(), n1.src_c2w[i, v, :3, :3].double().numpy())
             assert 0.0 < ang <= max_rotation_deg(10.0) + 1e-3
     assert camera_noise(PRESETS["cpu-tiny"]) is None
+
+
+def test_exact_source_rays_start_from_the_true_cameras(tiny_dataset_dir):
+    """data.camera_noise_source_rays=exact: features see the perturbed cameras, the source-view rays the true ones
+    (each ray through its own pixel of its true view); the default starts them from the perturbed cameras."""
+    ds = PairDataset(tiny_dataset_dir, image_size=(64, 48), rays_per_image=6, source_rays_per_image=3)
+    b = collate_pairs([ds[0], ds[1]])
+    noise = CameraNoise(10.0, 0.0, seed=3)
+    noisy, exact = noisy_sources(b, noise, step=5), noisy_sources(b, noise, step=5, source_rays="exact")
+    assert noisy.src_ray_c2w is None and torch.equal(exact.src_ray_c2w, b.src_c2w)
+    assert torch.equal(exact.src_c2w, noisy.src_c2w) and not torch.equal(exact.src_c2w, b.src_c2w)
+    r_clean, r_noisy, r_exact = make_rays(b), make_rays(noisy), make_rays(exact)
+    assert torch.equal(r_exact.dirs, r_clean.dirs) and torch.equal(r_exact.origins, r_clean.origins)
+    assert torch.equal(r_noisy.dirs[:, :6], r_clean.dirs[:, :6])  # the target's rays are exact either way
+    assert not torch.allclose(r_noisy.dirs[:, 6:], r_clean.dirs[:, 6:])
+    again = noisy_sources(exact, noise, step=6, source_rays="exact")  # perturbing again keeps the true cameras
+    assert torch.equal(again.src_ray_c2w, b.src_c2w)
+    with pytest.raises(ConfigError, match="camera_noise_source_rays"):
+        validate(dataclasses.replace(PRESETS["cpu-tiny"], data=dataclasses.replace(
+            PRESETS["cpu-tiny"].data, camera_noise_source_rays="true")))
+
+
+def test_camera_noise_fraction_picks_steps_reproducibly():
+    base = PRESETS["cpu-tiny"]
+
+    def cfg(fraction, seed=0):
+        return dataclasses.replace(base, data=dataclasses.replace(base.data, camera_noise_deg=10.0,
+                                                                  camera_noise_fraction=fraction),
+                                   optim=dataclasses.replace(base.optim, seed=seed))
+    half = [noisy_step(cfg(0.5), s) for s in range(400)]
+    assert half == [noisy_step(cfg(0.5), s) for s in range(400)]  # a resumed run picks the same steps
+    assert 160 < sum(half) < 240 and half != [noisy_step(cfg(0.5, seed=1), s) for s in range(400)]
+    assert all(noisy_step(cfg(1.0), s) for s in range(50)) and not any(noisy_step(cfg(0.0), s) for s in range(50))
+    for s in range(20):  # the left-out steps are exact; the others get the full noise
+        assert camera_noise(cfg(0.5), s) == (CameraNoise(10.0, 0.0, 0) if half[s] else None)
+    assert camera_noise(cfg(0.5)) == CameraNoise(10.0, 0.0, 0)  # at full strength: the run is noise-aware
+    for bad in (-0.1, 1.5):
+        with pytest.raises(ConfigError, match="camera_noise_fraction"):
+            validate(cfg(bad))
 
 
 def test_camera_noise_ramp_scales_the_bounds():

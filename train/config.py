@@ -31,6 +31,9 @@ AMP_DTYPES = ("auto", "bf16", "fp16")
 #: ``OptimConfig.lr_schedule`` values.
 LR_SCHEDULES = ("constant", "cosine")
 
+#: ``DataConfig.camera_noise_source_rays`` values: where the source-view rays of a noisy training step start.
+NOISE_SOURCE_RAYS = ("noisy", "exact")
+
 
 @dataclass
 class DataConfig:
@@ -75,6 +78,16 @@ class DataConfig:
     """Noise curriculum: the bounds a and t grow linearly from 0 at step 0 to their full values at this step and
     stay there (0 = full noise from the first step). The paper uses full noise throughout; a ramp lets a fine-tuning
     learn the new rooms' objects from aligned features before it has to cope with misaligned ones."""
+    camera_noise_fraction: float = 1.0
+    """The fraction of training steps whose source cameras are perturbed (1 = every step, the paper). Each step is
+    in or out by its own draw, seeded with ``optim.seed`` and the step, so a resumed run is exact; the other steps
+    see exact cameras, from which the new rooms' objects are learnt with aligned features."""
+    camera_noise_source_rays: str = field(default="noisy", metadata={"choices": NOISE_SOURCE_RAYS})
+    """Where the source-view rays start on a noisy step: ``noisy``, from the perturbed cameras (as with real noisy
+    poses, whose true values are unknown; the ray of source view v then meets view v's features exactly where its
+    pixel is, whatever the noise), or ``exact``, from the true cameras while the features are still projected
+    with the perturbed ones, so that every supervised ray meets misaligned features as the target's rays do and as
+    at evaluation (a simulation may know the true poses)."""
 
 
 @dataclass
@@ -314,6 +327,11 @@ def validate(cfg: TrainConfig) -> None:
                           f"(got {d.camera_noise_deg}, {d.camera_noise_translation})")
     if d.camera_noise_ramp_steps < 0:
         raise ConfigError(f"need data.camera_noise_ramp_steps >= 0 (got {d.camera_noise_ramp_steps})")
+    if not 0.0 <= d.camera_noise_fraction <= 1.0:
+        raise ConfigError(f"need 0 <= data.camera_noise_fraction <= 1 (got {d.camera_noise_fraction})")
+    if d.camera_noise_source_rays not in NOISE_SOURCE_RAYS:
+        raise ConfigError(f"data.camera_noise_source_rays: {d.camera_noise_source_rays!r} is not one of "
+                          f"{', '.join(NOISE_SOURCE_RAYS)}")
     if o.steps < 0 or o.batch_size < 1 or o.lr <= 0:
         raise ConfigError(f"need optim.steps >= 0, optim.batch_size >= 1, optim.lr > 0 "
                           f"(got {o.steps}, {o.batch_size}, {o.lr})")

@@ -10,7 +10,9 @@ camera of the batch is perturbed as in :mod:`viewseg.trajectories.noise`, with a
 process rank and the item, so the noise is fresh at every step, the same in a resumed run, and independent of
 the data order. The model then only knows the noisy poses: features are projected with them and the source-view
 rays start from them (as with real noisy poses, whose true values are unknown); the target camera stays exact.
-``data.camera_noise_ramp_steps`` grows the noise bounds linearly from 0 over the first steps (:func:`camera_noise`).
+``data.camera_noise_ramp_steps`` grows the noise bounds linearly from 0 over the first steps (:func:`camera_noise`);
+``data.camera_noise_fraction`` perturbs only that fraction of the steps (:func:`noisy_step`), and
+``data.camera_noise_source_rays = exact`` starts the source-view rays from the true cameras instead.
 
 Devices: ``auto`` takes CUDA when present, with mixed precision (``torch.autocast``, bf16 when the GPU supports
 it, else fp16 with a GradScaler). Under ``torchrun`` (WORLD_SIZE > 1) every process trains a
@@ -147,22 +149,40 @@ def camera_noise(cfg: TrainConfig, step: int | None = None) -> CameraNoise | Non
     seeded with ``optim.seed``, or None without noise.
 
     With ``data.camera_noise_ramp_steps`` = R > 0 the bounds are scaled by ``min(1, step / R)`` (the curriculum of
-    :class:`~viewseg.train.config.DataConfig`); step 0 of a ramp is exact (None).
+    :class:`~viewseg.train.config.DataConfig`); step 0 of a ramp is exact (None). With
+    ``data.camera_noise_fraction`` < 1, the steps that :func:`noisy_step` leaves out are exact (None).
     """
     d = cfg.data
     scale = 1.0 if step is None or d.camera_noise_ramp_steps <= 0 else min(1.0, step / d.camera_noise_ramp_steps)
     if scale * d.camera_noise_deg <= 0 and scale * d.camera_noise_translation <= 0:
         return None
+    if step is not None and not noisy_step(cfg, step):
+        return None
     return CameraNoise(scale * d.camera_noise_deg, scale * d.camera_noise_translation, cfg.optim.seed)
 
 
-def noisy_sources(batch: PairSample, noise: CameraNoise, step: int, rank: int = 0) -> PairSample:
+def noisy_step(cfg: TrainConfig, step: int) -> bool:
+    """Whether optimiser step ``step`` (0-based) is one of the ``data.camera_noise_fraction`` of steps with
+    perturbed source cameras: a uniform draw seeded with ``(optim.seed, step)``, the same on every process and in a
+    resumed run. Always True at fraction 1, never at 0."""
+    f = cfg.data.camera_noise_fraction
+    if f >= 1.0 or f <= 0.0:
+        return f >= 1.0
+    return bool(np.random.default_rng([int(cfg.optim.seed), int(step), 0x6E6F6973]).random() < f)
+
+
+def noisy_sources(batch: PairSample, noise: CameraNoise, step: int, rank: int = 0,
+                  source_rays: str = "noisy") -> PairSample:
     """The batch with perturbed source cameras for optimiser step ``step`` (0-based) of process ``rank``.
 
-    Item b uses the key ``("train", step, rank, b)``; ``batch.src_c2w`` (B, V, 4, 4) is replaced, nothing else.
+    Item b uses the key ``("train", step, rank, b)``; ``batch.src_c2w`` (B, V, 4, 4) is replaced. With
+    ``source_rays="exact"`` (``data.camera_noise_source_rays``) the true cameras are kept as ``src_ray_c2w``, so
+    that the source-view rays start from them (:func:`viewseg.model.losses.make_rays`); nothing else changes.
     """
     keys = [("train", int(step), int(rank), b) for b in range(batch.src_c2w.shape[0])]
-    return dataclasses.replace(batch, src_c2w=perturb_batch(batch.src_c2w, noise, keys))  # (B, V, 4, 4)
+    true = batch.src_c2w if batch.src_ray_c2w is None else batch.src_ray_c2w  # (B, V, 4, 4)
+    return dataclasses.replace(batch, src_c2w=perturb_batch(batch.src_c2w, noise, keys),  # (B, V, 4, 4)
+                               src_ray_c2w=true if source_rays == "exact" else batch.src_ray_c2w)
 
 
 class _LossModule(torch.nn.Module):
@@ -395,6 +415,10 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
         + (f", source-camera noise {d.camera_noise_deg:g} deg / {d.camera_noise_translation:g} m" if
            d.camera_noise_deg or d.camera_noise_translation else "")
         + (f" (ramped up over {d.camera_noise_ramp_steps} steps)" if d.camera_noise_ramp_steps and (
+            d.camera_noise_deg or d.camera_noise_translation) else "")
+        + (f" on {100 * d.camera_noise_fraction:g}% of the steps" if d.camera_noise_fraction < 1 and (
+            d.camera_noise_deg or d.camera_noise_translation) else "")
+        + (", source-view rays from the exact cameras" if d.camera_noise_source_rays == "exact" and (
             d.camera_noise_deg or d.camera_noise_translation) else ""))
 
     def save(at: int) -> None:
@@ -420,7 +444,7 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
             pending = None
             noise = camera_noise(cfg, step) if noisy else None
             if noise is not None:
-                batch = noisy_sources(batch, noise, step, info.rank)
+                batch = noisy_sources(batch, noise, step, info.rank, d.camera_noise_source_rays)
             optimizer.zero_grad(set_to_none=True)
             for group in optimizer.param_groups:
                 group["lr"] = learning_rate(o, step)
