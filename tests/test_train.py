@@ -453,6 +453,7 @@ def test_camera_noise_fraction_picks_steps_reproducibly():
     for s in range(20):  # the left-out steps are exact; the others get the full noise
         assert camera_noise(cfg(0.5), s) == (CameraNoise(10.0, 0.0, 0) if half[s] else None)
     assert camera_noise(cfg(0.5)) == CameraNoise(10.0, 0.0, 0)  # at full strength: the run is noise-aware
+    assert PRESETS["paper"].data.camera_noise_fraction == 1.0  # the paper perturbs every step
     for bad in (-0.1, 1.5):
         with pytest.raises(ConfigError, match="camera_noise_fraction"):
             validate(cfg(bad))
