@@ -10,7 +10,7 @@ fine-tuning set and held-out test rooms; renders them (``viewseg-render``), trai
 (``viewseg-train-2d`` on the pre-training and fine-tuning rooms: the encoder's 2D pretraining, CloudSeg's labels
 and depth, the target-view oracle), pre-trains ViewSeg (encoder initialised from
 the 2D network), fine-tunes it on the fine-tuning rooms with exact and with 10-deg noisy source cameras (the
-preset's noise-aware training: cpu-quality perturbs half of the steps, ``data.camera_noise_fraction``), and
+preset's noise-aware training: cpu-quality perturbs a quarter of the steps, ``data.camera_noise_fraction``), and
 evaluates everything on the test rooms' pairs at the same resolution with the same metrics
 (:func:`viewseg.eval.evaluate.evaluate`). Every step is resumable: rerunning the command skips what is done (the
 trainers resume their checkpoints, evaluations are kept in ``eval/*.npz`` and reused while their checkpoint file

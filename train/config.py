@@ -185,7 +185,7 @@ CPU_SMALL = TrainConfig(
 CPU_QUALITY = TrainConfig(
     model=ModelConfig(backbone="resnet34", num_classes=41, n_coarse=24, n_fine=24, density_activation="softplus",
                       freeze_encoder_bn=False, semantic_skip=True),
-    data=DataConfig(width=128, height=96, rays_per_image=512, source_rays_per_image=64, camera_noise_fraction=0.5),
+    data=DataConfig(width=128, height=96, rays_per_image=512, source_rays_per_image=64, camera_noise_fraction=0.25),
     optim=OptimConfig(lr=5e-4, steps=2000, warmup_steps=50, lr_schedule="cosine", final_lr_ratio=0.1,
                       log_every=10, checkpoint_every=100, keep_every=0, preview_every=500),
     preset="cpu-quality",
@@ -211,15 +211,17 @@ CPU_QUALITY = TrainConfig(
 * 50 warm-up steps, then a cosine decay to 0.1 x lr: the fresh implicit function on top of a pretrained encoder
   diverges less early and settles at the end of short runs. Measured at 300 pre-training steps (README,
   "Ablations of cpu-quality"): a trade, not a clear win: constant lr gave +0.89 mIoU and +0.078 m depth L1.
-* noise-aware training (``--camera-noise-deg``) perturbs the source cameras on half of the steps only
+* noise-aware training (``--camera-noise-deg``) perturbs the source cameras on a quarter of the steps only
   (``data.camera_noise_fraction``; the paper: every step): the exact steps keep learning the new rooms' objects
-  from aligned features. Measured 2026-12-21 on the quality benchmark's seed-0 test pairs (README, "Noise on a
-  fraction of the steps"), 300 fine-tuning steps with 10-deg noise after 300 pre-training steps, evaluated with
-  10-deg noise: on every step 11.37 mIoU, 1.00 [0.06, 1.96] below the clean-trained model's 12.37; on half of
-  them 12.80, +0.43 [-0.03, +0.95] above it and +1.43 [0.74, 2.13] above every-step noise, while costing only
-  0.48 [-0.06, 0.98] mIoU without noise (17.67 vs 18.15, every-step noise: 14.49). Casting the source-view rays
-  from the true cameras instead (``data.camera_noise_source_rays=exact``, noise on every step) changed nothing:
-  -0.14 [-0.80, +0.50] vs every-step noise, both at 10 deg.
+  from aligned features. Measured 2026-12-21
+  on the quality benchmark's seed-0 test pairs (README, "Noise on a fraction of the steps"), 300 fine-tuning steps
+  with 10-deg noise after 300 pre-training steps, against the clean-trained model (12.37 mIoU with 10-deg noise,
+  18.15 without): with noise on every step 11.37 / 14.49 (-1.00 [-1.96, -0.06] at 10 deg); on half of the steps
+  12.80 / 17.67 (+0.43 [-0.03, +0.95]); on a quarter 12.70 / 18.96 (+0.33 [-0.09, +0.73] at 10 deg, and +0.81
+  [+0.32, +1.30] without noise: a little noise is also an augmentation). A quarter equals a half under 10-deg
+  noise (-0.10 [-0.47, +0.25]) and is 1.29 mIoU better without it. Casting the source-view rays from the true
+  cameras (``data.camera_noise_source_rays=exact``, noise on every step) changed nothing: -0.14 [-0.80, +0.50]
+  vs every-step noise, both at 10 deg.
 
 Kept from the paper (measured 2026-12-20 at 300 pre-training steps, README "Ablations of cpu-quality"): the
 sampling range 0.1-20 m (0.1-10 m, which still holds the deepest of the benchmark's rooms at 9.1 m and halves the
@@ -295,7 +297,7 @@ PRESET_HELP: dict[str, str] = {
     "cpu-tiny": "tests / smoke runs: resnet18, 64x48, 64 rays + 4x16 source rays, 8+8 samples, 4 steps",
     "cpu-small": "demo on 2 CPU cores: resnet34, 128x96, 256 rays + 4x64 source rays, 32+32 samples, 2000 steps",
     "cpu-quality": "cpu-small made to learn: 512 rays, 24+24 samples, softplus density, semantic skip, "
-                   "--init-encoder-from a viewseg-train-2d run, warm-up + cosine lr, camera noise on half the steps",
+                   "--init-encoder-from a viewseg-train-2d run, warm-up + cosine lr, camera noise on 1/4 of the steps",
     "paper": "the paper on GPUs: resnet50, 1024x768, 1024 rays + 4x256 source rays, 64+64 samples, batch 1/GPU",
     "seg2d": "the baselines' 2D network (method seg2d): resnet34, 128x96 views, batch 8, 300 steps",
 }
