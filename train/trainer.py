@@ -185,6 +185,16 @@ def noisy_sources(batch: PairSample, noise: CameraNoise, step: int, rank: int = 
                                src_ray_c2w=true if source_rays == "exact" else batch.src_ray_c2w)
 
 
+def _noise_description(d) -> str:
+    """The training log's words for the noise settings of DataConfig ``d`` ("" without noise)."""
+    if not (d.camera_noise_deg or d.camera_noise_translation):
+        return ""
+    return (f", source-camera noise {d.camera_noise_deg:g} deg / {d.camera_noise_translation:g} m"
+            + (f" (ramped up over {d.camera_noise_ramp_steps} steps)" if d.camera_noise_ramp_steps else "")
+            + (f" on {100 * d.camera_noise_fraction:g}% of the steps" if d.camera_noise_fraction < 1 else "")
+            + (", source-view rays from the exact cameras" if d.camera_noise_source_rays == "exact" else ""))
+
+
 class _LossModule(torch.nn.Module):
     """``forward(batch) = method.loss(batch)``, so that DistributedDataParallel sees the loss as a forward call."""
 
@@ -411,15 +421,7 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
     log(f"viewseg-train: {cfg.method}, {batches.describe()} at {d.width}x{d.height}, "
         f"{n_params / 1e6:.2f} M parameters, device {device}"
         f"{', ' + str(ac_dtype).removeprefix('torch.') + ' autocast' if ac_dtype else ''}, "
-        f"{info.world_size} process(es), steps {step} -> {o.steps}"
-        + (f", source-camera noise {d.camera_noise_deg:g} deg / {d.camera_noise_translation:g} m" if
-           d.camera_noise_deg or d.camera_noise_translation else "")
-        + (f" (ramped up over {d.camera_noise_ramp_steps} steps)" if d.camera_noise_ramp_steps and (
-            d.camera_noise_deg or d.camera_noise_translation) else "")
-        + (f" on {100 * d.camera_noise_fraction:g}% of the steps" if d.camera_noise_fraction < 1 and (
-            d.camera_noise_deg or d.camera_noise_translation) else "")
-        + (", source-view rays from the exact cameras" if d.camera_noise_source_rays == "exact" and (
-            d.camera_noise_deg or d.camera_noise_translation) else ""))
+        f"{info.world_size} process(es), steps {step} -> {o.steps}{_noise_description(d)}")
 
     def save(at: int) -> None:
         rng = _gather_rng(info)
