@@ -218,7 +218,7 @@ CPU_QUALITY = TrainConfig(
   with 10-deg noise after 300 pre-training steps, against the clean-trained model (12.37 mIoU with 10-deg noise,
   18.15 without): with noise on every step 11.37 / 14.49 (-1.00 [-1.96, -0.06] at 10 deg); on half of the steps
   12.80 / 17.67 (+0.43 [-0.03, +0.95]); on a quarter 12.70 / 18.96 (+0.33 [-0.09, +0.73] at 10 deg, and +0.81
-  [+0.32, +1.30] without noise: a little noise is also an augmentation). A quarter equals a half under 10-deg
+  [+0.32, +1.30] without noise). A quarter equals a half under 10-deg
   noise (-0.10 [-0.47, +0.25]) and beats it without (+1.29 [+0.65, +1.92]). Casting the source-view rays from
   the true cameras (``data.camera_noise_source_rays=exact``, noise on every step) did not help: -0.14 [-0.80,
   +0.50] vs every-step noise at 10 deg, -1.06 [-1.92, -0.28] without noise. The same quarter recipe with
