@@ -223,8 +223,9 @@ CPU_QUALITY = TrainConfig(
   the true cameras (``data.camera_noise_source_rays=exact``, noise on every step) did not help: -0.14 [-0.80,
   +0.50] vs every-step noise at 10 deg, -1.06 [-1.92, -0.28] without noise. The same quarter recipe with
   ``optim.seed=1`` gave 12.08 at 10 deg (-0.29 [-1.18, +0.52] vs clean) and 17.03 without noise (-1.11 [-1.86,
-  -0.25]): beating every-step noise holds for both seeds; beating clean training, and a quarter over a half, are
-  within one seed's spread (a quarter kept: seed 0 favoured it, a half was not rerun).
+  -0.25]); against every-step noise it is +2.54 [+1.57, +3.50] without noise but +0.71 [-0.09, +1.49] at 10 deg.
+  Beating clean training, and a quarter over a half, are within one seed's spread (a quarter kept: seed 0
+  favoured it, a half was not rerun).
 
 Kept from the paper (measured 2026-12-20 at 300 pre-training steps, README "Ablations of cpu-quality"): the
 sampling range 0.1-20 m (0.1-10 m, which still holds the deepest of the benchmark's rooms at 9.1 m and halves the
