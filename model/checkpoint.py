@@ -269,18 +269,26 @@ def load_for_finetune(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[s
 
     Parameters whose shape differs only in the class dimension (the checkpoint's ``model.num_classes`` against
     the model's) belong to the semantic head: they keep the model's fresh initialisation, and a message names
-    them. Any other shape mismatch, missing or unexpected parameter raises :class:`CheckpointError` naming it.
+    them. So do the semantic skip's view gates (``skip_gate``, ``model.semantic_skip_pool=learned``) missing from
+    a checkpoint trained without them: they start at zero, where the pool is the mean such a checkpoint used.
+    Any other shape mismatch, missing or unexpected parameter raises :class:`CheckpointError` naming it.
     """
     own = model.state_dict()
     old_k = int(ckpt.config.get("model", {}).get("num_classes", -1))
     new_k = int(getattr(getattr(model, "cfg", None), "num_classes", -1))
-    missing = sorted(set(own) - set(ckpt.model))
+    gates = sorted(k for k in set(own) - set(ckpt.model) if k.split(".")[-2:-1] == ["skip_gate"])
+    missing = sorted(set(own) - set(ckpt.model) - set(gates))
     unexpected = sorted(set(ckpt.model) - set(own))
     if missing or unexpected:
         raise CheckpointError(f"{ckpt.path}: does not fit the model: missing {missing[:8]}, "
                               f"unexpected {unexpected[:8]} (different backbone or architecture settings?)")
     reinit, load = [], {}
+    if gates:
+        log(f"init-from {ckpt.path}: it has no semantic-skip view gates; {', '.join(gates)} start at zero (the mean)")
     for name, mine in own.items():
+        if name in gates:
+            load[name] = torch.zeros_like(mine)
+            continue
         theirs = ckpt.model[name]
         if theirs.shape == mine.shape:
             load[name] = theirs
@@ -296,7 +304,7 @@ def load_for_finetune(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[s
     if reinit:
         log(f"init-from {ckpt.path}: {old_k} -> {new_k} classes; re-initialised the semantic head layer(s) "
             f"{', '.join(reinit)}; every other parameter loaded")
-    return reinit
+    return reinit + gates
 
 
 def load_encoder_from(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[str], None] = print) -> int:

@@ -14,6 +14,7 @@ BACKBONES = ("resnet18", "resnet34", "resnet50", "deeplab-r50")
 
 #: ``ModelConfig.density_activation`` values.
 DENSITY_ACTIVATIONS = ("relu", "softplus")
+SKIP_POOLS = ("mean", "learned")
 
 
 def weights_problem(backbone: str, weights: str | None) -> str | None:
@@ -114,6 +115,13 @@ class ModelConfig:
     ``--init-encoder-from`` a 2D segmentation run copies that run's classifier into ``lin_sem`` (otherwise it
     starts at zero, the paper's model). Not in the paper: the paper preset keeps it off."""
 
+    semantic_skip_pool: str = field(default="mean", metadata={"choices": SKIP_POOLS})
+    """How the semantic skip combines the source views' 2D logits at a point: ``mean`` (every view alike, also a
+    view the point projects outside of or that sees another surface in front of it) or ``learned``: a softmax over
+    the views of a linear score (``skip_gate``, hidden -> 1) of each view's own hidden state at the views'
+    combination, so the field can learn which views see the point. The gate starts at zero (the mean), and a
+    checkpoint without it (``--init-from`` a ``mean`` run) loads with the gate at that start."""
+
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
             raise ValueError(f"backbone must be one of {BACKBONES}, got {self.backbone!r}")
@@ -141,6 +149,10 @@ class ModelConfig:
                              f"got {self.density_activation!r}")
         if self.semantic_skip and self.released_quirk:
             raise ValueError("semantic_skip needs released_quirk off (the released model has no such layer)")
+        if self.semantic_skip_pool not in SKIP_POOLS:
+            raise ValueError(f"semantic_skip_pool must be one of {SKIP_POOLS}, got {self.semantic_skip_pool!r}")
+        if self.semantic_skip_pool != "mean" and not self.semantic_skip:
+            raise ValueError(f"semantic_skip_pool={self.semantic_skip_pool!r} needs semantic_skip on")
         if not self.depth_weight >= 0:
             raise ValueError(f"depth_weight must be >= 0, got {self.depth_weight}")
 

@@ -9,6 +9,7 @@ Per source view j, for every point x (paper Sec. 3.2, supplementary):
     rgb, sigma = sigmoid / relu of rgb_out(relu(rgb_head(h)))           n_head_blocks blocks (sigma: softplus option)
     logits     = sem_out(relu(sem_head(h)))                              n_head_blocks blocks
     (semantic_skip) logits += mean_j lin_sem(phi_j(x))                    a 2D classifier on each view's feature
+    (pool learned)  logits += sum_j softmax_j(skip_gate(h_j)) lin_sem(phi_j(x))    h_j: view j's state at the mean
 
 Residual block: ``x + fc_1(relu(fc_0(relu(x))))`` with fc_1 zero-initialised (so each block starts as identity).
 
@@ -76,6 +77,7 @@ class ResnetFC(nn.Module):
         released_quirk: bool = False,
         density_activation: str = "relu",
         semantic_skip: bool = False,
+        semantic_skip_pool: str = "mean",
     ):
         super().__init__()
         if semantic_skip and released_quirk:
@@ -100,6 +102,15 @@ class ResnetFC(nn.Module):
             self.lin_sem = nn.Linear(d_latent, num_classes)
             nn.init.zeros_(self.lin_sem.weight)
             nn.init.zeros_(self.lin_sem.bias)
+        if semantic_skip_pool not in ("mean", "learned"):
+            raise ValueError(f"semantic_skip_pool must be mean or learned, got {semantic_skip_pool!r}")
+        if semantic_skip_pool == "learned" and not semantic_skip:
+            raise ValueError("semantic_skip_pool='learned' needs semantic_skip")
+        self.skip_gate = None
+        if semantic_skip_pool == "learned":  # zero: equal weights, i.e. the mean, until it learns
+            self.skip_gate = nn.Linear(hidden, 1)
+            nn.init.zeros_(self.skip_gate.weight)
+            nn.init.zeros_(self.skip_gate.bias)
 
     @property
     def skip_dim(self) -> int:
@@ -134,6 +145,19 @@ class ResnetFC(nn.Module):
             terms.append(self.lin_sem(z))
         return torch.cat(terms, dim=-1)
 
+    def _pool_skip(self, skip: torch.Tensor | None, h_views: torch.Tensor) -> torch.Tensor | None:
+        """(B, V, N, K) per-view skip logits -> (B, N, K): their mean, or with ``skip_gate`` their softmax-weighted
+        sum, each view's weight scored from its own state ``h_views`` (B, V, N, hidden) where the views meet."""
+        if skip is None:
+            return None
+        if self.skip_gate is None:
+            return skip.mean(dim=1)
+        scores = self.skip_gate(h_views)  # (B, V, N, 1)
+        if scores.dtype in (torch.float16, torch.bfloat16):
+            scores = scores.float()  # the softmax in float32 under autocast
+        weights = torch.softmax(scores, dim=1).to(skip.dtype)  # (B, V, N, 1)
+        return (weights * skip).sum(dim=1)
+
     def forward(self, x: torch.Tensor, z_terms: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """
         Args:
@@ -154,11 +178,13 @@ class ResnetFC(nn.Module):
             terms = z_terms.split(self.hidden, dim=-1)  # combine_layer x (B, V, N, hidden); one backward copy
             for i, block in enumerate(self.trunk):
                 if i == self.combine_layer:
+                    skip = self._pool_skip(skip, h)
                     h = h.mean(dim=1)  # (B, N, hidden)
                 if i < self.combine_layer:
                     h = h + terms[i]
                 h = block(h)
             if self.combine_layer == len(self.trunk):
+                skip = self._pool_skip(skip, h)
                 h = h.mean(dim=1)  # (B, N, hidden)
             rgb_h, sem_h = h, h
             for block in self.rgb_head:
@@ -168,6 +194,6 @@ class ResnetFC(nn.Module):
         out = self.rgb_out(F.relu(rgb_h))  # (B, N, 4)
         logits = self.sem_out(F.relu(sem_h))  # (B, N, K)
         if skip is not None:
-            logits = logits + skip.mean(dim=1)  # (B, N, K): the views' 2D logits at the point's projections
+            logits = logits + skip  # (B, N, K): the views' pooled 2D logits at the point's projections
         return torch.sigmoid(out[..., :3]), self.density(out[..., 3]), logits
 

@@ -71,6 +71,7 @@ class ViewSeg(nn.Module, Method):
             released_quirk=cfg.released_quirk,
             density_activation=cfg.density_activation,
             semantic_skip=cfg.semantic_skip,
+            semantic_skip_pool=cfg.semantic_skip_pool,
         )
 
     def mlp(self, fine: bool) -> ResnetFC:

@@ -57,13 +57,17 @@ def test_compacted_evaluation_of_every_sample_equals_the_exact_pass(model):
     assert runners[False].points_evaluated == n_rays * 16 and runners[True].points_evaluated == n_rays * 32
 
 
-def test_fast_path_with_the_semantic_skip_equals_the_exact_pass():
-    """The skip's K channels travel in the projected latent maps of the fast path (fp32 runners here) too."""
+@pytest.mark.parametrize("pool", ["mean", "learned"])
+def test_fast_path_with_the_semantic_skip_equals_the_exact_pass(pool):
+    """The skip's K channels travel in the projected latent maps of the fast path (fp32 runners here) too, and its
+    learned view gates see the same per-view states there."""
     torch.manual_seed(1)
-    m = ViewSeg(tiny_config(semantic_skip=True))
+    m = ViewSeg(tiny_config(semantic_skip=True, semantic_skip_pool=pool))
     randomise_blocks(m)
     for mlp in (m.mlp_coarse, m.mlp_fine):
         torch.nn.init.normal_(mlp.lin_sem.weight, std=0.1)
+        if mlp.skip_gate is not None:
+            torch.nn.init.normal_(mlp.skip_gate.weight, std=0.5)
     m.eval()
     fast, exact, _, _ = _fast_and_exact(m, InferenceConfig(precision="fp32", coarse_stages=3, termination=0.0,
                                                            fine_keep=0.0))

@@ -166,6 +166,90 @@ def test_semantic_skip_adds_the_views_mean_2d_logits():
         ModelConfig(semantic_skip=True, released_quirk=True)
 
 
+def test_learned_skip_pool_weights_each_view_by_its_gate():
+    """semantic_skip_pool=learned: the skip is sum_j softmax_j(skip_gate(h_j)) lin_sem(phi_j), with h_j view j's own
+    state after the per-view blocks, computed here block by block; a zero gate is the mean; ViewSeg's fast path
+    agrees with the per-view reference; the gate gets a gradient."""
+    from tests.reference.projection import sample_features_reference
+    from tests.reference.viewseg_query import query_points_reference
+    from tests.test_model import randomise_blocks, source_rig, tiny_config
+
+    torch.manual_seed(0)
+    f = ResnetFC(d_in=7, d_latent=6, hidden=16, num_classes=5, trunk_blocks=3, combine_layer=2, n_head_blocks=1,
+                 semantic_skip=True, semantic_skip_pool="learned").double()
+    with torch.no_grad():
+        for block in (*f.trunk, *f.sem_head):
+            block.fc_1.weight.normal_(std=0.1)  # fc_1 starts at zero: make every block matter
+        for p in (f.lin_sem.weight, f.lin_sem.bias, f.skip_gate.weight, f.skip_gate.bias):
+            p.normal_(std=0.5)
+    x, z = torch.randn(2, 3, 11, 7, dtype=torch.float64), torch.randn(2, 3, 11, 6, dtype=torch.float64)  # (B, V, N, .)
+    h = f.lin_in(x)
+    for i in range(f.combine_layer):
+        h = f.trunk[i](h + f.lin_z[i](z))  # (B, V, N, hidden): each view on its own
+    w = torch.softmax(h @ f.skip_gate.weight[0] + f.skip_gate.bias[0], dim=1)  # (B, V, N)
+    want = (w[..., None] * (z @ f.lin_sem.weight.t() + f.lin_sem.bias)).sum(dim=1)  # (B, N, K)
+    assert (w - 1 / 3).abs().max() > 0.05  # the gate really weighs the views unequally here
+    _, sigma, logits = f(x, f.latent_terms(z))
+    saved = f.lin_sem.weight.clone(), f.lin_sem.bias.clone()
+    with torch.no_grad():
+        f.lin_sem.weight.zero_(), f.lin_sem.bias.zero_()
+    _, sigma0, plain = f(x, f.latent_terms(z))
+    torch.testing.assert_close(logits - plain, want, atol=1e-10, rtol=1e-10)
+    torch.testing.assert_close(sigma, sigma0)  # the skip and its gate touch the semantics only
+    with torch.no_grad():
+        f.lin_sem.weight.copy_(saved[0]), f.lin_sem.bias.copy_(saved[1])
+        f.skip_gate.weight.zero_(), f.skip_gate.bias.zero_()
+    _, _, mean_pooled = f(x, f.latent_terms(z))
+    mean = (z @ f.lin_sem.weight.t() + f.lin_sem.bias).mean(dim=1)
+    torch.testing.assert_close(mean_pooled - plain, mean, atol=1e-10, rtol=1e-10)
+
+    model = ViewSeg(tiny_config(semantic_skip=True, semantic_skip_pool="learned")).double().eval()
+    randomise_blocks(model)
+    with torch.no_grad():
+        for mlp in (model.mlp_coarse, model.mlp_fine):
+            for p in (mlp.lin_sem.weight, mlp.skip_gate.weight):
+                p.normal_(std=0.1)
+    K, c2w = source_rig(3, torch.float64)
+    feats = model.encode(torch.rand(1, 3, 3, 48, 64, dtype=torch.float64))
+    pts = torch.rand(1, 9, 5, 3, dtype=torch.float64) * torch.tensor([4.0, 6.0, 2.5]) - torch.tensor([2.0, -0.5, 0.0])
+    vd = torch.nn.functional.normalize(torch.randn(1, 9, 3, dtype=torch.float64), dim=-1)
+    fast = model.query_points(feats, K[None], c2w[None], pts, vd, fine=True)
+    ref = query_points_reference(model, feats, K[None], c2w[None], pts, vd, fine=True)
+    torch.testing.assert_close(fast.semantic_logits, ref.semantic_logits, atol=1e-9, rtol=1e-9)
+    fast.semantic_logits.square().sum().backward()
+    assert model.mlp_fine.skip_gate.weight.grad.abs().sum() > 0
+    with pytest.raises(ValueError, match="semantic_skip_pool"):
+        ModelConfig(semantic_skip_pool="learned")  # needs the skip
+    with pytest.raises(ValueError, match="semantic_skip_pool"):
+        ModelConfig(semantic_skip=True, semantic_skip_pool="max")
+
+
+def test_init_from_a_mean_pool_run_starts_the_view_gates_at_zero():
+    """--init-from a checkpoint without skip gates into a learned-pool model: every tensor loaded, the gates zero (so
+    the model computes what the checkpoint did), a message names them; any other missing tensor is still an error."""
+    from pathlib import Path
+
+    from tests.test_model import tiny_config
+    from viewseg.model.checkpoint import Checkpoint, load_for_finetune
+
+    torch.manual_seed(0)
+    src = ViewSeg(tiny_config(semantic_skip=True))
+    ckpt = Checkpoint(Path("run/last.ckpt"), 3, {"model": {"num_classes": 5}}, src.state_dict(), None, None, {}, {})
+    model = ViewSeg(tiny_config(semantic_skip=True, semantic_skip_pool="learned"))
+    with torch.no_grad():
+        model.mlp_fine.skip_gate.weight.fill_(1.0)
+    logs = []
+    gates = load_for_finetune(model, ckpt, logs.append)
+    assert gates == ["mlp_coarse.skip_gate.bias", "mlp_coarse.skip_gate.weight", "mlp_fine.skip_gate.bias",
+                     "mlp_fine.skip_gate.weight"]
+    for k, v in model.state_dict().items():
+        assert torch.equal(v, torch.zeros_like(v) if k in gates else src.state_dict()[k]), k
+    assert len(logs) == 1 and "run/last.ckpt" in logs[0] and "mlp_fine.skip_gate.weight" in logs[0]
+    partial = {k: v for k, v in src.state_dict().items() if k != "mlp_fine.lin_sem.bias"}
+    with pytest.raises(CheckpointError, match=r"missing \['mlp_fine\.lin_sem\.bias'\]"):
+        load_for_finetune(model, dataclasses.replace(ckpt, model=partial), logs.append)
+
+
 def test_semantic_skip_initialised_from_the_2d_classifier(tiny_dataset_dir, tmp_path):
     """--init-encoder-from a seg2d run copies its classifier into lin_sem; with one source view the skip's part of
     the logits at points on the rays through pixel centres is then the 2D network's own logits at those pixels (its
