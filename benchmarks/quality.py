@@ -79,6 +79,7 @@ ABLATIONS = (
     ("no source-view rays", ["data.source_rays_per_image=0"], True),
     ("samples over 0.1-10 m", ["model.far=10"], True),
     ("no semantic skip", ["model.semantic_skip=false"], True),
+    ("learned skip pool", ["model.semantic_skip_pool=learned"], True),
 )
 
 
