@@ -78,8 +78,8 @@ ABLATIONS = (
     ("semantic weight 1.0", ["model.semantic_weight=1.0"], True),
     ("no source-view rays", ["data.source_rays_per_image=0"], True),
     ("samples over 0.1-10 m", ["model.far=10"], True),
-    ("no semantic skip", ["model.semantic_skip=false"], True),
-    ("learned skip pool", ["model.semantic_skip_pool=learned"], True),
+    ("no semantic skip", ["model.semantic_skip=false", "model.semantic_skip_pool=mean"], True),
+    ("mean skip pool", ["model.semantic_skip_pool=mean"], True),
 )
 
 

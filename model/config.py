@@ -152,7 +152,8 @@ class ModelConfig:
         if self.semantic_skip_pool not in SKIP_POOLS:
             raise ValueError(f"semantic_skip_pool must be one of {SKIP_POOLS}, got {self.semantic_skip_pool!r}")
         if self.semantic_skip_pool != "mean" and not self.semantic_skip:
-            raise ValueError(f"semantic_skip_pool={self.semantic_skip_pool!r} needs semantic_skip on")
+            raise ValueError(f"semantic_skip_pool={self.semantic_skip_pool!r} needs semantic_skip on "
+                             f"(without the skip, set semantic_skip_pool=mean too)")
         if not self.depth_weight >= 0:
             raise ValueError(f"depth_weight must be >= 0, got {self.depth_weight}")
 

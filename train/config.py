@@ -184,7 +184,7 @@ CPU_SMALL = TrainConfig(
 
 CPU_QUALITY = TrainConfig(
     model=ModelConfig(backbone="resnet34", num_classes=41, n_coarse=24, n_fine=24, density_activation="softplus",
-                      freeze_encoder_bn=False, semantic_skip=True),
+                      freeze_encoder_bn=False, semantic_skip=True, semantic_skip_pool="learned"),
     data=DataConfig(width=128, height=96, rays_per_image=512, source_rays_per_image=64, camera_noise_fraction=0.25),
     optim=OptimConfig(lr=5e-4, steps=2000, warmup_steps=50, lr_schedule="cosine", final_lr_ratio=0.1,
                       log_every=10, checkpoint_every=100, keep_every=0, preview_every=500),
@@ -208,6 +208,15 @@ CPU_QUALITY = TrainConfig(
   the surfaces are and what to correct. Measured 2026-12-20 (README, "Ablations of cpu-quality"): after 300
   pre-training steps +1.03 mIoU [0.38, 1.94], IoU^T 10.8 -> 15.7; fine-tuned 300 steps on top, 18.15 vs 13.93
   mIoU (+4.22 [3.34, 5.20]), depth unchanged (-0.012 m [-0.043, +0.020]): more than the 800 + 300 steps without it;
+* the skip's views weighted by learned gates (``model.semantic_skip_pool=learned``; the mean starts them): a
+  point's logits come mostly from the views that see it. Measured 2026-12-21 on the quality benchmark's seed-0
+  rooms rebuilt on a 2-core Zen 4 VM (bf16 autocast; README, "Learned view weights for the semantic skip"), 300
+  clean fine-tuning steps from a mean-pool pre-trained run, learned vs mean, three training seeds: +0.77 [+0.10,
+  +1.51], +1.97 [+1.18, +2.80], +2.33 [+1.34, +3.34] mIoU (20.07 vs 18.38 on average), depth 0.006-0.026 m
+  better; with the gates in pre-training too, +2.09 [+1.36, +3.00] and +2.08 [+1.28, +2.89] over the mean pool for
+  seeds 0 and 1 (21.25, 19.19 mIoU; +1.32 [+0.56, +2.27] and +0.11 [-0.67, +0.81] over gates in fine-tuning only),
+  so the preset has them in both. The one result against: the same 300 + 300 on the fp32 VM of the benchmark
+  table gave 16.89 (one seed), below its mean-pool 18.15, while its gates in fine-tuning only gave 20.00;
 * 50 warm-up steps, then a cosine decay to 0.1 x lr: the fresh implicit function on top of a pretrained encoder
   diverges less early and settles at the end of short runs. Measured at 300 pre-training steps (README,
   "Ablations of cpu-quality"): a trade, not a clear win: constant lr gave +0.89 mIoU and +0.078 m depth L1.
@@ -300,8 +309,9 @@ PRESETS: dict[str, TrainConfig] = {"cpu-tiny": CPU_TINY, "cpu-small": CPU_SMALL,
 PRESET_HELP: dict[str, str] = {
     "cpu-tiny": "tests / smoke runs: resnet18, 64x48, 64 rays + 4x16 source rays, 8+8 samples, 4 steps",
     "cpu-small": "demo on 2 CPU cores: resnet34, 128x96, 256 rays + 4x64 source rays, 32+32 samples, 2000 steps",
-    "cpu-quality": "cpu-small made to learn: 512 rays, 24+24 samples, softplus density, semantic skip, "
-                   "--init-encoder-from a viewseg-train-2d run, warm-up + cosine lr, camera noise on 1/4 of the steps",
+    "cpu-quality": "cpu-small made to learn: 512 rays, 24+24 samples, softplus density, semantic skip with "
+                   "learned view gates, --init-encoder-from a viewseg-train-2d run, warm-up + cosine lr, "
+                   "camera noise on 1/4 of the steps",
     "paper": "the paper on GPUs: resnet50, 1024x768, 1024 rays + 4x256 source rays, 64+64 samples, batch 1/GPU",
     "seg2d": "the baselines' 2D network (method seg2d): resnet34, 128x96 views, batch 8, 300 steps",
 }
