@@ -113,6 +113,7 @@ BUDGETS = {
     # 4.2 s per training step, 2.8 s per evaluated pair; README, "Quality"). 300 pre-training steps, not 800, since
     # the semantic skip: on seed 0's test pairs 300 + 300 steps with it gave 18.15 mIoU fine-tuned, 800 + 300
     # without it 17.9, for 500 steps (~30 min on 2 cores) less (README, "Semantic skip and sampling range").
+    # With the learned view gates, seed 0 took 53.4 min alone on a 2-core Zen 4 VM (bf16 autocast; README, "Quality").
     "full": Budget(6, 12, 3, 40, 320, 240, seg2d_steps=1500, pretrain_steps=300, finetune_steps=300,
                    test_pairs_per_room=20, eval_width=64, eval_height=48, figures=4, ablation_steps=300),
     # the test suite's run: tiny sizes, minutes
