@@ -1,8 +1,8 @@
 # viewseg: the two commands of the README.
 #   make demo   installs what is missing, then runs the whole pipeline on the built-in scenes (outputs/demo/)
 #   make test   installs what is missing, then runs the test suite
-#   make quality [SEED=S]  the quality benchmark on rooms generated from seed S (53 min on a 2-core
-#                          bf16 VM, about 140 min on a 2-core fp32 one)
+#   make quality [SEED=S]  the quality benchmark on rooms generated from seed S (44-53 min on a
+#                          2-core bf16 VM, about 140 min on a 2-core fp32 one)
 #
 # Installing is idempotent: Debian packages only when missing, the virtual environment only when
 # pyproject.toml changed since the last install. Override PYTHON, VENV or DEMO_OUT on the command line.

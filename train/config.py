@@ -215,8 +215,8 @@ CPU_QUALITY = TrainConfig(
   +1.51], +1.97 [+1.18, +2.80], +2.33 [+1.34, +3.34] mIoU (20.07 vs 18.38 on average), depth 0.006-0.026 m
   better; with the gates in pre-training too, +2.09 [+1.36, +3.00] and +2.08 [+1.28, +2.89] over the mean pool for
   seeds 0 and 1 (21.25, 19.19 mIoU; +1.32 [+0.56, +2.27] and +0.11 [-0.67, +0.81] over gates in fine-tuning only),
-  so the preset has them in both. The one result against: the same 300 + 300 on the fp32 VM of the benchmark
-  table gave 16.89 (one seed), below its mean-pool 18.15, while its gates in fine-tuning only gave 20.00;
+  so the preset has them in both. The one result against: the same 300 + 300 on the fp32 VM of the previous
+  benchmark table gave 16.89 (one seed), below its mean-pool 18.15, while its gates in fine-tuning only gave 20.00;
 * 50 warm-up steps, then a cosine decay to 0.1 x lr: the fresh implicit function on top of a pretrained encoder
   diverges less early and settles at the end of short runs. Measured at 300 pre-training steps (README,
   "Ablations of cpu-quality"): a trade, not a clear win: constant lr gave +0.89 mIoU and +0.078 m depth L1.
