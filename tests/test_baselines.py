@@ -140,3 +140,41 @@ def test_baselines_and_compare_cli(seg2d_run, tiny_run, tiny_dataset_dir, tmp_pa
     assert "not comparable" in capsys.readouterr().err
     assert baselines_main([tiny_run, str(tiny_dataset_dir)]) == 1  # a ViewSeg checkpoint is not a 2D network
     assert "holds a 'viewseg' model, which cannot be evaluated as 'cloudseg'" in capsys.readouterr().err
+
+
+def test_hflip_mirrors_whole_views_from_the_step_generator(tiny_dataset_dir):
+    from viewseg.core.config import ConfigError, apply_overrides
+    from viewseg.data.views import ViewBatch
+    from viewseg.train.batches import ViewBatches, flip_views
+    from viewseg.train.config import preset, validate
+
+    rgb = torch.arange(2 * 3 * 2 * 4, dtype=torch.float32).view(2, 3, 2, 4)
+    sem = torch.arange(2 * 2 * 4).view(2, 2, 4)
+    flipped = flip_views(ViewBatch(rgb, sem, sem.float()), torch.tensor([True, False]))
+    assert torch.equal(flipped.rgb[0], rgb[0, :, :, [3, 2, 1, 0]]) and torch.equal(flipped.rgb[1], rgb[1])
+    assert torch.equal(flipped.semantic[0], sem[0, :, [3, 2, 1, 0]]) and torch.equal(flipped.semantic[1], sem[1])
+    assert torch.equal(flipped.depth, flipped.semantic.float())
+
+    cfg = apply_overrides(preset("seg2d"), [f"data.root={tiny_dataset_dir}", "data.width=64", "data.height=48",
+                                            "optim.batch_size=4", "data.hflip=true"])
+    validate(cfg)
+    on = ViewBatches(cfg, rank=0, world_size=1, pin_memory=False)
+    off = ViewBatches(apply_overrides(cfg, ["data.hflip=false"]), rank=0, world_size=1, pin_memory=False)
+    seen = set()
+    for step in range(6):
+        a, b = on.next(step), off.next(step)  # the same views; each as it is or mirrored
+        assert torch.equal(a.rgb, on.next(step).rgb)  # the step alone decides (a resumed run draws the same)
+        for i in range(4):
+            same = torch.equal(a.rgb[i], b.rgb[i]) and torch.equal(a.semantic[i], b.semantic[i])
+            mirror = torch.equal(a.rgb[i], b.rgb[i].flip(-1)) and torch.equal(a.depth[i], b.depth[i].flip(-1))
+            assert same or mirror
+            seen.add(mirror and not same)
+    assert seen == {True, False}
+    with pytest.raises(ConfigError, match="data.hflip"):
+        validate(apply_overrides(preset("cpu-tiny"), ["data.hflip=true"]))
+
+
+def test_train_2d_hflip_switch(tiny_dataset_dir, tmp_path, capsys):
+    args = ["--data", str(tiny_dataset_dir), "--out", str(tmp_path / "run"), "--print-config"]
+    assert train2d_main(args) == 0 and "hflip: false" in capsys.readouterr().out
+    assert train2d_main([*args, "--hflip"]) == 0 and "hflip: true" in capsys.readouterr().out

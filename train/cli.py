@@ -31,7 +31,8 @@ SEG2D_FLAGS = {"--scenes": "data.scenes", "--backbone": "model.backbone", "--enc
                "--label-set": "data.label_set", "--width": "data.width", "--height": "data.height",
                "--steps": "optim.steps", "--batch-size": "optim.batch_size", "--lr": "optim.lr",
                "--depth-weight": "model.depth_weight", "--seed": "optim.seed",
-               "--checkpoint-every": "optim.checkpoint_every", "--device": "device", "--threads": "cpu_threads"}
+               "--checkpoint-every": "optim.checkpoint_every", "--device": "device", "--threads": "cpu_threads",
+               "--hflip": "data.hflip"}
 """The options of ``viewseg-train-2d`` (its earlier option names), generated from the seg2d run config's fields."""
 
 COMMANDS = {

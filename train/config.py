@@ -88,6 +88,13 @@ class DataConfig:
     pixel is, whatever the noise), or ``exact``, from the true cameras while the features are still projected
     with the perturbed ones, so that every supervised ray meets misaligned features as the target's rays do and as
     at evaluation (a simulation may know the true poses)."""
+    hflip: bool = False
+    """Single-view training only (methods that train on views, e.g. seg2d): flip each view of a batch left-right
+    (RGB, labels, depth) with probability 1/2, drawn with the step's batch generator so a resumed run is exact. Pair
+    training (ViewSeg) rejects it: a mirrored view would need a mirrored camera. Measured 2026-12-21 on the quality
+    benchmark's seed-0 rooms (README, "The 2D network's recipe"): at 1500 steps the oracle moves by -0.39 mIoU
+    [-1.51, +0.97] and its depth L1 by -0.080 m; with 2500 steps +2.13 [+1.12, +3.15] mIoU, but ViewSeg initialised
+    from that network is no better, so the benchmark does not use it."""
 
 
 @dataclass
@@ -357,6 +364,12 @@ def validate(cfg: TrainConfig) -> None:
     if d.camera_noise_source_rays not in NOISE_SOURCE_RAYS:
         raise ConfigError(f"data.camera_noise_source_rays: {d.camera_noise_source_rays!r} is not one of "
                           f"{', '.join(NOISE_SOURCE_RAYS)}")
+    if d.hflip:
+        from viewseg.model.registry import method_class
+
+        if method_class(cfg.method).trains_on != "views":
+            raise ConfigError(f"data.hflip: method {cfg.method!r} trains on source-target pairs, whose cameras a "
+                              f"flip would not match; hflip is for single-view training (method seg2d)")
     if o.steps < 0 or o.batch_size < 1 or o.lr <= 0:
         raise ConfigError(f"need optim.steps >= 0, optim.batch_size >= 1, optim.lr > 0 "
                           f"(got {o.steps}, {o.batch_size}, {o.lr})")
