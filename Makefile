@@ -58,7 +58,8 @@ test: install
 	$(BIN)/python -m pytest -q
 
 # the quality benchmark (benchmarks/quality.py): its own rooms from SEED, every training, the paper's findings with
-# bootstrap intervals; 171 min measured on 2 CPU cores without AMX (README, "Quality").
+# bootstrap intervals; 44-53 min measured on a 2-core VM with AVX512-BF16, about 140 min on a 2-core fp32 one
+# (README, "Quality").
 # Results in outputs/quality/seed$(SEED)/results.md. DEVICE: auto (CUDA when there is one), cpu, cuda or cuda:N.
 # QUALITY_ARGS: more options of benchmarks/quality.py, e.g. "--finetune-steps 600" (runs of their own beside the
 # default ones, in the same folder, and results-p<P>-f<F>.md beside results.md).

@@ -114,6 +114,9 @@ BUDGETS = {
     # the semantic skip: on seed 0's test pairs 300 + 300 steps with it gave 18.15 mIoU fine-tuned, 800 + 300
     # without it 17.9, for 500 steps (~30 min on 2 cores) less (README, "Semantic skip and sampling range").
     # With the learned view gates, seed 0 took 53.4 min alone on a 2-core Zen 4 VM (bf16 autocast; README, "Quality").
+    # The 2D network stays at 1500 steps with a constant rate and no flips: flips and 2500 steps raised the oracle by
+    # 2.13 mIoU (to 39.06) and CloudSeg by 2.03, but not ViewSeg started from it (-0.40; README, "The 2D network's
+    # recipe").
     "full": Budget(6, 12, 3, 40, 320, 240, seg2d_steps=1500, pretrain_steps=300, finetune_steps=300,
                    test_pairs_per_room=20, eval_width=64, eval_height=48, figures=4, ablation_steps=300),
     # the test suite's run: tiny sizes, minutes
@@ -476,8 +479,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="seed of the generated rooms (any integer; default 0)")
     ap.add_argument("--out", type=Path, default=None, help="output folder (default outputs/quality/seed<S>)")
     ap.add_argument("--budget", choices=sorted(BUDGETS), default="full",
-                    help="sizes: full (the benchmark: 171 min measured on 2 cores without AMX, its previous "
-                         "recipe 59 min with AMX) or smoke (tests)")
+                    help="sizes: full (the benchmark: 44-53 min measured on a 2-core VM with AVX512-BF16, about "
+                         "140 min on a 2-core fp32 one) or smoke (tests)")
     ap.add_argument("--preset", default="cpu-quality", help="training preset of the ViewSeg runs")
     ap.add_argument("--device", default="auto",
                     help="where every training and evaluation runs: auto (CUDA when there is one, else the CPU), "

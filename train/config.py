@@ -249,7 +249,10 @@ spacing of the coarse samples: +0.06 mIoU [-0.14, +0.26], depth +0.012 m [0.002,
 the samples' spacing), the
 semantic weight 0.04 (1.0 changed mIoU by -0.07 [-0.46, +0.38]) and the source-view rays (without them a step takes
 44% less time, but mIoU is 2.35 [1.46, 3.27] lower and IoU^T 10.8 -> 3.7; the paper: -2.8; with 532 steps, more
-time than the preset's 300, still 2.20 [1.37, 3.06] lower and depth 0.138 m worse).
+time than the preset's 300, still 2.20 [1.37, 3.06] lower and depth 0.138 m worse), and no depth loss (the
+paper's: in 300 fine-tuning steps from the benchmark's pre-trained model, measured 2026-12-21, a depth weight of
+0.3 or 1.0 brought depth L1 from 0.657 to 0.481 or 0.447 m but cost 5.20 and 5.23 mIoU; README, "The 2D
+network's recipe, and a depth loss in fine-tuning").
 
 Without ``--init-encoder-from`` the encoder starts from random weights: 2.74 mIoU and 0.27 m depth L1 worse at 300
 steps (the same ablations, both runs with batch norms trained)."""
