@@ -252,7 +252,10 @@ semantic weight 0.04 (1.0 changed mIoU by -0.07 [-0.46, +0.38]) and the source-v
 time than the preset's 300, still 2.20 [1.37, 3.06] lower and depth 0.138 m worse), and no depth loss (the
 paper's: in 300 fine-tuning steps from the benchmark's pre-trained model, measured 2026-12-21, a depth weight of
 0.3 or 1.0 brought depth L1 from 0.657 to 0.481 or 0.447 m but cost 5.20 and 5.23 mIoU; README, "The 2D
-network's recipe, and a depth loss in fine-tuning").
+network's recipe, and a depth loss in fine-tuning"; with ``semantic_weight`` raised to match, 0.3 / 0.3 and
+1.0 / 1.0, depth L1 0.501 and 0.497 m for -0.20 [-0.85, +0.45] and -0.28 [-1.17, +0.48] mIoU: a candidate not yet
+measured in pre-training, which shares the preset; README, "Noise robustness probed at test time; the depth loss
+with a matching semantic weight").
 
 Without ``--init-encoder-from`` the encoder starts from random weights: 2.74 mIoU and 0.27 m depth L1 worse at 300
 steps (the same ablations, both runs with batch norms trained)."""
