@@ -22,8 +22,9 @@ DEMO_NOISE_LEVELS   ?= 0,5,10
 DEMO_VIDEO_FRAMES   ?= 8
 # every evaluation: the held-out room, its first DEMO_EVAL_PAIRS pairs, at 64x48 (fast inference, viewseg.model.inference)
 HELDOUT  = --scenes synth_005 --max-pairs $(DEMO_EVAL_PAIRS) --width 64 --height 48
-# both fine-tunings (exact and noisy source cameras): rooms 3-4, from the pre-trained checkpoint
-FINETUNE = $(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_003 synth_004 --preset cpu-quality \
+# both fine-tunings (exact and noisy source cameras): rooms 3-4, from the pre-trained checkpoint, with the
+# fine-tuning preset (cpu-quality plus a depth loss and a matching semantic weight)
+FINETUNE = $(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_003 synth_004 --preset cpu-quality-finetune \
     --steps $(DEMO_FINETUNE_STEPS) --resume --init-from $(DEMO_OUT)/runs/pretrain \
     --set optim.warmup_steps=$(DEMO_FINETUNE_WARMUP) --set optim.preview_every=$(DEMO_FINETUNE_STEPS) \
     --set optim.checkpoint_every=10
@@ -61,7 +62,7 @@ test: install
 # bootstrap intervals; 44-53 min measured on a 2-core VM with AVX512-BF16, about 140 min on a 2-core fp32 one
 # (README, "Quality").
 # Results in outputs/quality/seed$(SEED)/results.md. DEVICE: auto (CUDA when there is one), cpu, cuda or cuda:N.
-# QUALITY_ARGS: more options of benchmarks/quality.py, e.g. "--finetune-steps 600" (runs of their own beside the
+# QUALITY_ARGS: more options of benchmarks/quality.py, e.g. "--finetune-steps 300" (runs of their own beside the
 # default ones, in the same folder, and results-p<P>-f<F>.md beside results.md).
 SEED ?= 0
 DEVICE ?= auto
@@ -74,7 +75,7 @@ demo: install
 	$(BIN)/viewseg-render $(DEMO_OUT)/scenes --out $(DEMO_OUT)/dataset --width 320 --height 240 --views 40 --workers 2
 	@# the 2D network on the five training rooms (the baselines, and the ViewSeg encoder's 2D pretraining); ViewSeg
 	@# (preset cpu-quality, encoder from the 2D network) pre-trained on three rooms, fine-tuned from that checkpoint
-	@# on two others (with exact and with noisy source cameras); the last room is held out for every evaluation
+	@# on two others (cpu-quality-finetune, with exact and with noisy source cameras); the last room is held out
 	$(BIN)/viewseg-train-2d --data $(DEMO_OUT)/dataset --scenes synth_000 synth_001 synth_002 synth_003 synth_004 \
 	    --out $(DEMO_OUT)/runs/seg2d --steps $(DEMO_SEG2D_STEPS) --resume
 	$(BIN)/viewseg-train --data $(DEMO_OUT)/dataset --scenes synth_000 synth_001 synth_002 \

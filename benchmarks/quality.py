@@ -1,16 +1,17 @@
 """Model quality on held-out rooms nobody tuned on: the paper's four findings, each with a 95% bootstrap interval.
 
     python benchmarks/quality.py --seed S [--out outputs/quality/seedS] [--budget full|smoke] [--preset cpu-quality]
-        [--pretrain-steps P] [--finetune-steps F]
-    make quality SEED=S [QUALITY_ARGS="--finetune-steps 600"]
+        [--finetune-preset cpu-quality-finetune] [--pretrain-steps P] [--finetune-steps F]
+    make quality SEED=S [QUALITY_ARGS="--finetune-steps 300"]
 
 From ``--seed`` it generates its own rooms (``viewseg-synth``) in two domains, as the paper's Hypersim -> Replica:
 pre-training rooms (bedrooms, living rooms, offices), and kitchens, dining rooms and bathrooms split into a
 fine-tuning set and held-out test rooms; renders them (``viewseg-render``), trains the 2D network
 (``viewseg-train-2d`` on the pre-training and fine-tuning rooms: the encoder's 2D pretraining, CloudSeg's labels
 and depth, the target-view oracle), pre-trains ViewSeg (encoder initialised from
-the 2D network), fine-tunes it on the fine-tuning rooms with exact and with 10-deg noisy source cameras (the
-preset's noise-aware training: cpu-quality perturbs a quarter of the steps, ``data.camera_noise_fraction``), and
+the 2D network), fine-tunes it (``--finetune-preset``, default cpu-quality-finetune: cpu-quality with a depth
+loss and a matching semantic weight) on the fine-tuning rooms with exact and with 10-deg noisy source cameras (the
+preset's noise-aware training: a quarter of the steps are perturbed, ``data.camera_noise_fraction``), and
 evaluates everything on the test rooms' pairs at the same resolution with the same metrics
 (:func:`viewseg.eval.evaluate.evaluate`). Every step is resumable: rerunning the command skips what is done (the
 trainers resume their checkpoints, evaluations are kept in ``eval/*.npz`` and reused while their checkpoint file
@@ -117,7 +118,10 @@ BUDGETS = {
     # The 2D network stays at 1500 steps with a constant rate and no flips: flips and 2500 steps raised the oracle by
     # 2.13 mIoU (to 39.06) and CloudSeg by 2.03, but not ViewSeg started from it (-0.40; README, "The 2D network's
     # recipe").
-    "full": Budget(6, 12, 3, 40, 320, 240, seg2d_steps=1500, pretrain_steps=300, finetune_steps=300,
+    # 600 fine-tuning steps with cpu-quality-finetune's depth loss: on seed 0 22.55 mIoU and 0.402 m depth L1, where
+    # 300 steps of cpu-quality gave 21.25 / 0.657 (README, "Noise robustness probed at test time; the depth loss
+    # with a matching semantic weight").
+    "full": Budget(6, 12, 3, 40, 320, 240, seg2d_steps=1500, pretrain_steps=300, finetune_steps=600,
                    test_pairs_per_room=20, eval_width=64, eval_height=48, figures=4, ablation_steps=300),
     # the test suite's run: tiny sizes, minutes
     "smoke": Budget(1, 1, 1, 12, 128, 96, seg2d_steps=2, pretrain_steps=2, finetune_steps=2,
@@ -223,22 +227,23 @@ def run_names(b: Budget, base: Budget) -> dict[str, str]:
 
 
 def train_all(out: Path, b: Budget, preset: str, log, device: str = "auto",
-              names: dict[str, str] | None = None) -> dict[str, Path]:
-    """The 2D network, then ViewSeg pre-trained (encoder from the 2D network) and fine-tuned twice, on ``device``
-    (auto: CUDA when there is one), into ``runs/<names[...]>`` (:func:`run_names`; default: the budget's names)."""
+              names: dict[str, str] | None = None, finetune_preset: str = "cpu-quality-finetune") -> dict[str, Path]:
+    """The 2D network, then ViewSeg pre-trained with ``preset`` (encoder from the 2D network) and fine-tuned twice
+    from it with ``finetune_preset``, on ``device`` (auto: CUDA when there is one), into ``runs/<names[...]>``
+    (:func:`run_names`; default: the budget's names)."""
     names = names or run_names(b, b)
     pre, ft, _ = _rooms(out, b)
     data, runs = str(out / "dataset"), out / "runs"
     paths = {k: runs / v for k, v in names.items()}
     common = ["--set", f"device={device}", "--no-progress", "--resume"]
     train_seg2d(out, b, preset, log, device)
-    train = [_bin("viewseg-train"), "--data", data, "--preset", preset, *common]
-    _run([*train, "--scenes", *pre, "--out", str(paths["pretrain"]), "--steps", str(b.pretrain_steps),
-          "--init-encoder-from", str(paths["seg2d"])], log, out,
+    train = [_bin("viewseg-train"), "--data", data, *common]
+    _run([*train, "--preset", preset, "--scenes", *pre, "--out", str(paths["pretrain"]), "--steps",
+          str(b.pretrain_steps), "--init-encoder-from", str(paths["seg2d"])], log, out,
          "pre-training" + ("" if names["pretrain"] == "pretrain" else f" {names['pretrain']}"))
     for key, noise in (("finetune", "0"), ("finetune-noise10", "10")):
-        _run([*train, "--scenes", *ft, "--out", str(paths[key]), "--steps", str(b.finetune_steps),
-              "--init-from", str(paths["pretrain"]), "--camera-noise-deg", noise], log, out,
+        _run([*train, "--preset", finetune_preset, "--scenes", *ft, "--out", str(paths[key]), "--steps",
+              str(b.finetune_steps), "--init-from", str(paths["pretrain"]), "--camera-noise-deg", noise], log, out,
              f"fine-tuning {names[key]}")
     return paths
 
@@ -447,7 +452,8 @@ def write_outputs(out: Path, results: dict, found: list[dict], settings: dict, b
              f"{settings['device']}; {results['finetuned'].num_pairs} test pairs from rooms "
              f"{', '.join(settings['test_rooms'])} at {b.eval_width}x{b.eval_height} "
              f"({settings['label_set']}); 2D network {b.seg2d_steps} steps, ViewSeg {b.pretrain_steps} "
-             f"pre-training + {b.finetune_steps} fine-tuning steps; command: `{settings['command']}`", "",
+             f"pre-training ({settings['preset']}) + {b.finetune_steps} fine-tuning steps "
+             f"({settings.get('finetune_preset', settings['preset'])}); command: `{settings['command']}`", "",
              markdown_table({k: (v.semantic, v.depth) for k, v in rows.items()}), "",
              "## Findings (a - b, paired bootstrap 95% interval over test pairs)", "",
              "| finding | a | b | d mIoU [95% CI] | paper's direction | CI excludes 0 | d depth L1 (m) [95% CI] |",
@@ -481,7 +487,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--budget", choices=sorted(BUDGETS), default="full",
                     help="sizes: full (the benchmark: 44-53 min measured on a 2-core VM with AVX512-BF16, about "
                          "140 min on a 2-core fp32 one) or smoke (tests)")
-    ap.add_argument("--preset", default="cpu-quality", help="training preset of the ViewSeg runs")
+    ap.add_argument("--preset", default="cpu-quality", help="training preset of ViewSeg's pre-training (and of the "
+                    "--ablations runs)")
+    ap.add_argument("--finetune-preset", default=None, metavar="PRESET",
+                    help="training preset of the two fine-tunings, which start from the pre-trained run "
+                         "(--init-from), so its model must match --preset's; default: the preset named "
+                         "<--preset>-finetune when there is one, else --preset (cpu-quality-finetune: cpu-quality "
+                         "with a depth loss of weight 0.3 and the semantic weight raised to 0.3)")
     ap.add_argument("--device", default="auto",
                     help="where every training and evaluation runs: auto (CUDA when there is one, else the CPU), "
                          "cpu, cuda or cuda:N; evaluations made on another device type are made again")
@@ -504,6 +516,13 @@ def main(argv: list[str] | None = None) -> int:
                              f"run's, which stay as they are")
     args = ap.parse_args(argv)
     out = args.out or Path("outputs") / "quality" / f"seed{args.seed}"
+    from viewseg.train.config import PRESETS
+
+    for name in (args.preset, args.finetune_preset):
+        if name is not None and name not in PRESETS:
+            ap.error(f"unknown preset {name!r}; presets: {', '.join(PRESETS)}")
+    if args.finetune_preset is None:
+        args.finetune_preset = f"{args.preset}-finetune" if f"{args.preset}-finetune" in PRESETS else args.preset
     base = b = BUDGETS[args.budget]
     from viewseg.model.runtime import DEVICE_NAMES, is_device_name
 
@@ -523,7 +542,7 @@ def main(argv: list[str] | None = None) -> int:
         seg2d = train_seg2d(out, b, args.preset, log, args.device)
         return _ablations(Evaluator(out, b, {"seg2d": seg2d}, log, args.device), args, t0)
     tags = length_tags(b, base)
-    runs = train_all(out, b, args.preset, log, args.device, run_names(b, base))
+    runs = train_all(out, b, args.preset, log, args.device, run_names(b, base), args.finetune_preset)
     ev = Evaluator(out, b, runs, log, args.device)
     results = evaluate_all(ev, tags)
     tag = tags[1]
@@ -536,6 +555,7 @@ def main(argv: list[str] | None = None) -> int:
 
     stages = read_json(out / "timings.json")  # every stage's seconds, all invocations
     settings = {"seed": args.seed, "budget": args.budget, **asdict(b), "preset": args.preset,
+                "finetune_preset": args.finetune_preset,
                 "test_rooms": _rooms(out, b)[2], "pretrain_rooms": _rooms(out, b)[0],
                 "finetune_rooms": _rooms(out, b)[1], "label_set": results["finetuned"].label_set,
                 "runs": {k: str(v.relative_to(out)) for k, v in runs.items()},

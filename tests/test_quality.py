@@ -57,7 +57,9 @@ def test_quality_benchmark_smoke(tmp_path, capsys):
         assert m["num_pairs"] == 3 and m["num_resamples"] == 50
     text = (out / "results.md").read_text()
     assert "4 source views vs 1" in text and "min wall time" in text and "paper's noisy-camera table" in text
-    assert "ViewSeg 2 pre-training + 2 fine-tuning steps" in text and settings["runs"]["finetune"] == "runs/finetune"
+    # no cpu-tiny-finetune preset: the fine-tunings use --preset's
+    assert "ViewSeg 2 pre-training (cpu-tiny) + 2 fine-tuning steps (cpu-tiny)" in text
+    assert settings["finetune_preset"] == "cpu-tiny" and settings["runs"]["finetune"] == "runs/finetune"
     noise_paper = doc["findings"][2]
     assert (noise_paper["a"], noise_paper["b"]) == ("noise10@10", "pretrained@10")
     assert (out / "robustness.png").stat().st_size > 1000
@@ -94,7 +96,7 @@ def test_quality_benchmark_smoke(tmp_path, capsys):
     longer = json.loads((out / "results-p2-f3.json").read_text())
     assert longer["settings"]["runs"]["finetune-noise10"] == "runs/finetune-noise10-p2-f3"
     assert "steps: 3\n" in (out / "runs" / "finetune-p2-f3" / "config.yaml").read_text()
-    assert "2 pre-training + 3 fine-tuning steps" in (out / "results-p2-f3.md").read_text()
+    assert "2 pre-training (cpu-tiny) + 3 fine-tuning steps (cpu-tiny)" in (out / "results-p2-f3.md").read_text()
     assert longer["rows"]["pretrained"] == json.loads((out / "results.json").read_text())["rows"]["pretrained"]
     saved = json.loads((out / "eval" / "finetuned-p2-f3.json").read_text())
     assert "/runs/finetune-p2-f3/" in saved.pop("key")["checkpoint"]
@@ -163,9 +165,9 @@ def test_step_overrides_train_runs_of_their_own(tmp_path, monkeypatch, capsys):
     full = quality.BUDGETS["full"]
     default = {"seg2d": "seg2d", "pretrain": "pretrain", "finetune": "finetune", "finetune-noise10": "finetune-noise10"}
     assert quality.run_names(full, full) == default
-    longer = replace(full, finetune_steps=600)
-    assert quality.run_names(longer, full) == {**default, "finetune": "finetune-p300-f600",
-                                               "finetune-noise10": "finetune-noise10-p300-f600"}
+    shorter_ft = replace(full, finetune_steps=300)
+    assert quality.run_names(shorter_ft, full) == {**default, "finetune": "finetune-p300-f300",
+                                                   "finetune-noise10": "finetune-noise10-p300-f300"}
     shorter = replace(full, pretrain_steps=400)
     assert quality.run_names(shorter, full) == {**default, "pretrain": "pretrain-p400", "finetune": "finetune-p400",
                                                 "finetune-noise10": "finetune-noise10-p400"}
@@ -173,17 +175,21 @@ def test_step_overrides_train_runs_of_their_own(tmp_path, monkeypatch, capsys):
     calls = []
     monkeypatch.setattr(quality, "_run", lambda cmd, log, out, stage: calls.append(cmd))
     monkeypatch.setattr(quality, "_rooms", lambda out, b: (["p"], ["f"], ["t"]))
-    both = replace(full, pretrain_steps=400, finetune_steps=600)
+    both = replace(full, pretrain_steps=400, finetune_steps=300)
     paths = quality.train_all(tmp_path, both, "cpu-quality", print, "cpu", quality.run_names(both, full))
     runs = tmp_path / "runs"
-    assert paths["finetune-noise10"] == runs / "finetune-noise10-p400-f600"
+    assert paths["finetune-noise10"] == runs / "finetune-noise10-p400-f300"
     opt = [dict(zip(c[1::], c[2::])) for c in calls]  # option -> the word after it
     assert calls[0][0].endswith("viewseg-train-2d") and opt[0]["--steps"] == "1500"
     assert opt[1]["--out"] == str(runs / "pretrain-p400") and opt[1]["--steps"] == "400"
-    for o, name, noise in ((opt[2], "finetune-p400-f600", "0"), (opt[3], "finetune-noise10-p400-f600", "10")):
-        assert o["--out"] == str(runs / name) and o["--steps"] == "600" and o["--camera-noise-deg"] == noise
-        assert o["--init-from"] == str(runs / "pretrain-p400")
+    assert opt[1]["--preset"] == "cpu-quality"  # pre-training without the depth loss, fine-tuning with it
+    for o, name, noise in ((opt[2], "finetune-p400-f300", "0"), (opt[3], "finetune-noise10-p400-f300", "10")):
+        assert o["--out"] == str(runs / name) and o["--steps"] == "300" and o["--camera-noise-deg"] == noise
+        assert o["--init-from"] == str(runs / "pretrain-p400") and o["--preset"] == "cpu-quality-finetune"
     for bad in (["--finetune-steps", "0"], ["--pretrain-steps", "-3"]):
         with pytest.raises(SystemExit) as e:
             quality.main([*bad, "--budget", "smoke"])
         assert e.value.code == 2 and f"{bad[0]} must be >= 1, got {bad[1]}" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        quality.main(["--finetune-preset", "nope", "--budget", "smoke"])
+    assert e.value.code == 2 and "unknown preset 'nope'" in capsys.readouterr().err

@@ -295,3 +295,32 @@ def test_semantic_skip_initialised_from_the_2d_classifier(tiny_dataset_dir, tmp_
     cfg.out_dir, cfg.init_encoder_from = str(tmp_path / "vs2"), str(tmp_path / "vs")
     with pytest.raises(CheckpointError, match="classifier"):
         train(cfg, progress=False, log=lambda m: None)
+
+
+
+def test_finetune_preset_is_cpu_quality_with_a_depth_loss(tiny_dataset_dir, tmp_path):
+    """cpu-quality-finetune changes only the loss weights and the length, so it fine-tunes a cpu-quality run
+    (``--init-from``: the same model, every weight loaded), and its steps train the depth term."""
+    import json
+
+    base, ft = dataclasses.asdict(preset("cpu-quality")), dataclasses.asdict(preset("cpu-quality-finetune"))
+    changed = {(s, k) for s in base if isinstance(base[s], dict) for k in base[s] if base[s][k] != ft[s][k]}
+    changed |= {s for s in base if not isinstance(base[s], dict) and base[s] != ft[s]}
+    assert changed == {("model", "depth_weight"), ("model", "semantic_weight"), ("optim", "steps"), "preset"}
+    assert ft["model"]["depth_weight"] == ft["model"]["semantic_weight"] == 0.3 and ft["optim"]["steps"] == 600
+
+    def run(name, out, steps, init_from=None):
+        cfg = preset(name)
+        cfg.data = dataclasses.replace(cfg.data, root=str(tiny_dataset_dir), width=64, height=48, rays_per_image=32,
+                                       source_rays_per_image=8)
+        cfg.out_dir, cfg.cpu_threads = str(tmp_path / out), 1
+        cfg.optim = dataclasses.replace(cfg.optim, steps=steps, log_every=1, preview_every=0)
+        return train(cfg, init_from=init_from, progress=False, log=lambda m: None).model
+
+    pre = run("cpu-quality", "pre", 1).state_dict()
+    loaded = run("cpu-quality-finetune", "ft0", 0, tmp_path / "pre").state_dict()
+    assert loaded.keys() == pre.keys() and all(torch.equal(loaded[k], pre[k]) for k in pre)
+    run("cpu-quality-finetune", "ft1", 1, tmp_path / "pre")
+    record = json.loads((tmp_path / "ft1" / "metrics.jsonl").read_text().splitlines()[0])
+    assert record["fine_depth"] > 0 and record["coarse_depth"] > 0
+    assert "coarse_depth" not in json.loads((tmp_path / "pre" / "metrics.jsonl").read_text().splitlines()[0])

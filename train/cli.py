@@ -62,7 +62,8 @@ COMMANDS = {
 
 def build_parser(prog: str = "viewseg-train") -> argparse.ArgumentParser:
     cmd = COMMANDS[prog]
-    presets = "\n".join(f"  {name:10s} {PRESET_HELP[name]}" for name in PRESETS)
+    width = max(map(len, PRESETS))
+    presets = "\n".join(f"  {name:{width}s} {PRESET_HELP[name]}" for name in PRESETS)
     defaults = preset(cmd["preset"])
     p = argparse.ArgumentParser(
         prog=prog,

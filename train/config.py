@@ -253,12 +253,30 @@ time than the preset's 300, still 2.20 [1.37, 3.06] lower and depth 0.138 m wors
 paper's: in 300 fine-tuning steps from the benchmark's pre-trained model, measured 2026-12-21, a depth weight of
 0.3 or 1.0 brought depth L1 from 0.657 to 0.481 or 0.447 m but cost 5.20 and 5.23 mIoU; README, "The 2D
 network's recipe, and a depth loss in fine-tuning"; with ``semantic_weight`` raised to match, 0.3 / 0.3 and
-1.0 / 1.0, depth L1 0.501 and 0.497 m for -0.20 [-0.85, +0.45] and -0.28 [-1.17, +0.48] mIoU: a candidate not yet
-measured in pre-training, which shares the preset; README, "Noise robustness probed at test time; the depth loss
-with a matching semantic weight").
+1.0 / 1.0, depth L1 0.501 and 0.497 m for -0.20 [-0.85, +0.45] and -0.28 [-1.17, +0.48] mIoU, and 0.3 / 0.3 for
+600 steps gained both: the fine-tuning preset :data:`CPU_QUALITY_FINETUNE`; README, "Noise robustness probed at
+test time; the depth loss with a matching semantic weight").
 
 Without ``--init-encoder-from`` the encoder starts from random weights: 2.74 mIoU and 0.27 m depth L1 worse at 300
 steps (the same ablations, both runs with batch norms trained)."""
+
+CPU_QUALITY_FINETUNE = dataclasses.replace(
+    CPU_QUALITY, model=dataclasses.replace(CPU_QUALITY.model, depth_weight=0.3, semantic_weight=0.3),
+    optim=dataclasses.replace(CPU_QUALITY.optim, steps=600), preset="cpu-quality-finetune")
+"""cpu-quality for fine-tuning a cpu-quality run (``--init-from RUN``) on new rooms: the same model and schedule,
+600 steps, and a depth loss (``model.depth_weight`` 0.3, which the paper does not have) with the semantic weight
+raised to match (``model.semantic_weight`` 0.3 instead of the paper's 0.04), so that the depth term does not
+crowd out the labels. Pre-training keeps cpu-quality (no depth loss: a depth weight of 0.1 there cost 3.0 mIoU
+before and 4.26 after fine-tuning, measured with the semantic weight at 0.04).
+
+Measured 2026-12-21 on the quality benchmark's rooms (2-core Zen 4 VM, bf16 autocast; README, "Noise robustness
+probed at test time; the depth loss with a matching semantic weight"), fine-tuning the benchmark's cpu-quality
+pre-trained run, against 300 steps of cpu-quality (seed 0: 21.25 mIoU, depth L1 0.657 m): a depth weight alone
+trades labels for depth (0.1: -1.49 mIoU [-2.52, -0.60], 0.473 m; 0.3: -5.20, 0.481 m); with the semantic weight
+matched, 0.3 / 0.3 gave 21.05 mIoU / 0.501 m at 300 steps and 22.55 / 0.402 m at 600 (+1.30 [+0.37, +2.46]; +1.10
+[+0.58, +1.75] and -0.137 m over 600 steps of cpu-quality); on the rooms of seed 1, 16.40 / 0.389 m at 300 and
+16.09 / 0.363 m at 600 steps, against 15.58 / 0.517 m for 300 steps of cpu-quality. The benchmark fine-tunes with
+this preset (``benchmarks/quality.py --finetune-preset``)."""
 
 PAPER = TrainConfig(
     model=ModelConfig(backbone="resnet50", num_classes=41, n_coarse=64, n_fine=64),
@@ -316,7 +334,7 @@ SEG2D = run_config_class("seg2d")(
 earlier viewseg-train-2d defaults, so its runs reproduce bit for bit)."""
 
 PRESETS: dict[str, TrainConfig] = {"cpu-tiny": CPU_TINY, "cpu-small": CPU_SMALL, "cpu-quality": CPU_QUALITY,
-                                   "paper": PAPER, "seg2d": SEG2D}
+                                   "cpu-quality-finetune": CPU_QUALITY_FINETUNE, "paper": PAPER, "seg2d": SEG2D}
 """The named presets; :func:`preset` returns a copy."""
 
 PRESET_HELP: dict[str, str] = {
@@ -325,6 +343,8 @@ PRESET_HELP: dict[str, str] = {
     "cpu-quality": "cpu-small made to learn: 512 rays, 24+24 samples, softplus density, semantic skip with "
                    "learned view gates, --init-encoder-from a viewseg-train-2d run, warm-up + cosine lr, "
                    "camera noise on 1/4 of the steps",
+    "cpu-quality-finetune": "cpu-quality for fine-tuning a cpu-quality run (--init-from): 600 steps, depth loss 0.3 "
+                            "with semantic weight 0.3",
     "paper": "the paper on GPUs: resnet50, 1024x768, 1024 rays + 4x256 source rays, 64+64 samples, batch 1/GPU",
     "seg2d": "the baselines' 2D network (method seg2d): resnet34, 128x96 views, batch 8, 300 steps",
 }
