@@ -1,8 +1,8 @@
 # viewseg: the two commands of the README.
 #   make demo   installs what is missing, then runs the whole pipeline on the built-in scenes (outputs/demo/)
 #   make test   installs what is missing, then runs the test suite
-#   make quality [SEED=S]  the quality benchmark on rooms generated from seed S (44-53 min on a
-#                          2-core bf16 VM, about 140 min on a 2-core fp32 one)
+#   make quality [SEED=S]  the quality benchmark on rooms generated from seed S (60-64 min on a
+#                          2-core bf16 VM; about 140 min on a 2-core fp32 one at the earlier 300 + 300 steps)
 #
 # Installing is idempotent: Debian packages only when missing, the virtual environment only when
 # pyproject.toml changed since the last install. Override PYTHON, VENV or DEMO_OUT on the command line.
@@ -59,7 +59,8 @@ test: install
 	$(BIN)/python -m pytest -q
 
 # the quality benchmark (benchmarks/quality.py): its own rooms from SEED, every training, the paper's findings with
-# bootstrap intervals; 44-53 min measured on a 2-core VM with AVX512-BF16, about 140 min on a 2-core fp32 one
+# bootstrap intervals; 60-64 min measured on a 2-core VM with AVX512-BF16 (about 140 min on a 2-core fp32 one at
+# the earlier 300 + 300 steps)
 # (README, "Quality").
 # Results in outputs/quality/seed$(SEED)/results.md. DEVICE: auto (CUDA when there is one), cpu, cuda or cuda:N.
 # QUALITY_ARGS: more options of benchmarks/quality.py, e.g. "--finetune-steps 300" (runs of their own beside the

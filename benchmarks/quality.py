@@ -114,7 +114,8 @@ BUDGETS = {
     # 4.2 s per training step, 2.8 s per evaluated pair; README, "Quality"). 300 pre-training steps, not 800, since
     # the semantic skip: on seed 0's test pairs 300 + 300 steps with it gave 18.15 mIoU fine-tuned, 800 + 300
     # without it 17.9, for 500 steps (~30 min on 2 cores) less (README, "Semantic skip and sampling range").
-    # With the learned view gates, seed 0 took 53.4 min alone on a 2-core Zen 4 VM (bf16 autocast; README, "Quality").
+    # With the learned view gates, seed 0 took 53.4 min alone on a 2-core Zen 4 VM (bf16 autocast), and with 600
+    # fine-tuning steps of cpu-quality-finetune 60.2 min (stages summed; README, "Quality").
     # The 2D network stays at 1500 steps with a constant rate and no flips: flips and 2500 steps raised the oracle by
     # 2.13 mIoU (to 39.06) and CloudSeg by 2.03, but not ViewSeg started from it (-0.40; README, "The 2D network's
     # recipe").
@@ -485,8 +486,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="seed of the generated rooms (any integer; default 0)")
     ap.add_argument("--out", type=Path, default=None, help="output folder (default outputs/quality/seed<S>)")
     ap.add_argument("--budget", choices=sorted(BUDGETS), default="full",
-                    help="sizes: full (the benchmark: 44-53 min measured on a 2-core VM with AVX512-BF16, about "
-                         "140 min on a 2-core fp32 one) or smoke (tests)")
+                    help="sizes: full (the benchmark: 60-64 min measured on a 2-core VM with AVX512-BF16; about "
+                         "140 min on a 2-core fp32 one at the earlier 300 + 300 steps) or smoke (tests)")
     ap.add_argument("--preset", default="cpu-quality", help="training preset of ViewSeg's pre-training (and of the "
                     "--ablations runs)")
     ap.add_argument("--finetune-preset", default=None, metavar="PRESET",

@@ -276,7 +276,10 @@ trades labels for depth (0.1: -1.49 mIoU [-2.52, -0.60], 0.473 m; 0.3: -5.20, 0.
 matched, 0.3 / 0.3 gave 21.05 mIoU / 0.501 m at 300 steps and 22.55 / 0.402 m at 600 (+1.30 [+0.37, +2.46]; +1.10
 [+0.58, +1.75] and -0.137 m over 600 steps of cpu-quality); on the rooms of seed 1, 16.40 / 0.389 m at 300 and
 16.09 / 0.363 m at 600 steps, against 15.58 / 0.517 m for 300 steps of cpu-quality. The benchmark fine-tunes with
-this preset (``benchmarks/quality.py --finetune-preset``)."""
+this preset (``benchmarks/quality.py --finetune-preset``); its seed-0 run (README, "Quality"), the same settings on
+2 threads instead of 1, gave 20.86 mIoU / 0.417 m: -0.39 [-1.49, +0.79] mIoU and -0.240 m against 300 steps of
+cpu-quality, and -1.69 [-2.31, -1.15] against the 1-thread run, a training spread as large as the gain. What the
+preset buys is depth."""
 
 PAPER = TrainConfig(
     model=ModelConfig(backbone="resnet50", num_classes=41, n_coarse=64, n_fine=64),
