@@ -35,6 +35,8 @@ panels for the first test pairs), plus ``scenes/``, ``dataset/``, ``runs/`` and 
 ``--pretrain-steps P`` / ``--finetune-steps F`` than the budget's, the runs, the evaluation rows and these outputs
 carry the counts (``runs/finetune-p300-f600``, ``results-p300-f600.md``, ...: :func:`length_tags`), so such a run
 in the folder of a finished benchmark reuses its data, 2D network and baselines and replaces none of its files.
+A folder from before the fine-tuning preset (300 fine-tuning steps of cpu-quality) holds ``runs/finetune`` with
+other model settings: the trainer stops with an error that names them; use another ``--out``.
 """
 
 from __future__ import annotations
@@ -119,9 +121,9 @@ BUDGETS = {
     # The 2D network stays at 1500 steps with a constant rate and no flips: flips and 2500 steps raised the oracle by
     # 2.13 mIoU (to 39.06) and CloudSeg by 2.03, but not ViewSeg started from it (-0.40; README, "The 2D network's
     # recipe").
-    # 600 fine-tuning steps with cpu-quality-finetune's depth loss: on seed 0 22.55 mIoU and 0.402 m depth L1, where
-    # 300 steps of cpu-quality gave 21.25 / 0.657 (README, "Noise robustness probed at test time; the depth loss
-    # with a matching semantic weight").
+    # 600 fine-tuning steps with cpu-quality-finetune's depth loss: on seed 0 20.86 mIoU and 0.417 m depth L1, where
+    # 300 steps of cpu-quality gave 21.25 / 0.657 (-0.39 [-1.49, +0.79] mIoU, -0.240 m); on seed 1 16.09 / 0.363
+    # against 15.58 / 0.517 (README, "Quality").
     "full": Budget(6, 12, 3, 40, 320, 240, seg2d_steps=1500, pretrain_steps=300, finetune_steps=600,
                    test_pairs_per_room=20, eval_width=64, eval_height=48, figures=4, ablation_steps=300),
     # the test suite's run: tiny sizes, minutes
