@@ -278,8 +278,9 @@ matched, 0.3 / 0.3 gave 21.05 mIoU / 0.501 m at 300 steps and 22.55 / 0.402 m at
 16.09 / 0.363 m at 600 steps, against 15.58 / 0.517 m for 300 steps of cpu-quality. The benchmark fine-tunes with
 this preset (``benchmarks/quality.py --finetune-preset``); its seed-0 run (README, "Quality"), the same settings on
 2 threads instead of 1, gave 20.86 mIoU / 0.417 m: -0.39 [-1.49, +0.79] mIoU and -0.240 m against 300 steps of
-cpu-quality, and -1.69 [-2.31, -1.15] against the 1-thread run, a training spread as large as the gain. What the
-preset buys is depth."""
+cpu-quality, and -1.69 [-2.31, -1.15] against the 1-thread run, a training spread as large as the gain; with
+``optim.seed`` 1 and 2 (1 thread) 23.34 / 0.421 m and 22.88 / 0.381 m: four runs span 20.86-23.34 mIoU (mean
+22.41) and 0.381-0.421 m (mean 0.405). What the preset surely buys is depth."""
 
 PAPER = TrainConfig(
     model=ModelConfig(backbone="resnet50", num_classes=41, n_coarse=64, n_fine=64),
