@@ -229,12 +229,21 @@ def run_names(b: Budget, base: Budget) -> dict[str, str]:
             "finetune-noise10": f"finetune-noise10{f}"}
 
 
+def default_finetune_preset(preset: str) -> str:
+    """The fine-tunings' preset for pre-training preset ``preset``: ``<preset>-finetune`` when there is one (e.g.
+    cpu-quality-finetune), else ``preset`` itself."""
+    from viewseg.train.config import PRESETS
+
+    return f"{preset}-finetune" if f"{preset}-finetune" in PRESETS else preset
+
+
 def train_all(out: Path, b: Budget, preset: str, log, device: str = "auto",
-              names: dict[str, str] | None = None, finetune_preset: str = "cpu-quality-finetune") -> dict[str, Path]:
+              names: dict[str, str] | None = None, finetune_preset: str | None = None) -> dict[str, Path]:
     """The 2D network, then ViewSeg pre-trained with ``preset`` (encoder from the 2D network) and fine-tuned twice
-    from it with ``finetune_preset``, on ``device`` (auto: CUDA when there is one), into ``runs/<names[...]>``
-    (:func:`run_names`; default: the budget's names)."""
+    from it with ``finetune_preset`` (default: :func:`default_finetune_preset`), on ``device`` (auto: CUDA when
+    there is one), into ``runs/<names[...]>`` (:func:`run_names`; default: the budget's names)."""
     names = names or run_names(b, b)
+    finetune_preset = finetune_preset or default_finetune_preset(preset)
     pre, ft, _ = _rooms(out, b)
     data, runs = str(out / "dataset"), out / "runs"
     paths = {k: runs / v for k, v in names.items()}
@@ -456,7 +465,7 @@ def write_outputs(out: Path, results: dict, found: list[dict], settings: dict, b
              f"{', '.join(settings['test_rooms'])} at {b.eval_width}x{b.eval_height} "
              f"({settings['label_set']}); 2D network {b.seg2d_steps} steps, ViewSeg {b.pretrain_steps} "
              f"pre-training ({settings['preset']}) + {b.finetune_steps} fine-tuning steps "
-             f"({settings.get('finetune_preset', settings['preset'])}); command: `{settings['command']}`", "",
+             f"({settings['finetune_preset']}); command: `{settings['command']}`", "",
              markdown_table({k: (v.semantic, v.depth) for k, v in rows.items()}), "",
              "## Findings (a - b, paired bootstrap 95% interval over test pairs)", "",
              "| finding | a | b | d mIoU [95% CI] | paper's direction | CI excludes 0 | d depth L1 (m) [95% CI] |",
@@ -519,13 +528,15 @@ def main(argv: list[str] | None = None) -> int:
                              f"run's, which stay as they are")
     args = ap.parse_args(argv)
     out = args.out or Path("outputs") / "quality" / f"seed{args.seed}"
-    from viewseg.train.config import PRESETS
+    from viewseg.core.config import ConfigError
+    from viewseg.train.config import preset
 
+    args.finetune_preset = args.finetune_preset or default_finetune_preset(args.preset)
     for name in (args.preset, args.finetune_preset):
-        if name is not None and name not in PRESETS:
-            ap.error(f"unknown preset {name!r}; presets: {', '.join(PRESETS)}")
-    if args.finetune_preset is None:
-        args.finetune_preset = f"{args.preset}-finetune" if f"{args.preset}-finetune" in PRESETS else args.preset
+        try:
+            preset(name)  # ConfigError naming the presets for an unknown one
+        except ConfigError as e:
+            ap.error(str(e))
     base = b = BUDGETS[args.budget]
     from viewseg.model.runtime import DEVICE_NAMES, is_device_name
 

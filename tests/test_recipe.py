@@ -2,6 +2,7 @@
 the encoder initialised from a 2D segmentation run."""
 
 import dataclasses
+import json
 
 import pytest
 import torch
@@ -297,12 +298,9 @@ def test_semantic_skip_initialised_from_the_2d_classifier(tiny_dataset_dir, tmp_
         train(cfg, progress=False, log=lambda m: None)
 
 
-
 def test_finetune_preset_is_cpu_quality_with_a_depth_loss(tiny_dataset_dir, tmp_path):
     """cpu-quality-finetune changes only the loss weights and the length, so it fine-tunes a cpu-quality run
     (``--init-from``: the same model, every weight loaded), and its steps train the depth term."""
-    import json
-
     base, ft = dataclasses.asdict(preset("cpu-quality")), dataclasses.asdict(preset("cpu-quality-finetune"))
     changed = {(s, k) for s in base if isinstance(base[s], dict) for k in base[s] if base[s][k] != ft[s][k]}
     changed |= {s for s in base if not isinstance(base[s], dict) and base[s] != ft[s]}
