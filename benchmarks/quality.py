@@ -28,6 +28,11 @@ The four findings, each as ``a - b`` over the test pairs with a paired percentil
 3. ViewSeg (fine-tuned) vs CloudSeg;
 4. 4 source views vs 1 (the fine-tuned model given only the first source view of each pair).
 
+Those intervals cover the test pairs, not the training: another fine-tuning seed of the same recipe moves the
+fine-tuned mIoU by 1-2 (README, "Quality"). ``--train-seeds K`` repeats both fine-tunings with ``optim.seed`` 1 ..
+K-1; each finding then compares the runs' means, with an interval drawn over the runs as well as the pairs
+(:func:`viewseg.eval.bootstrap.run_bootstrap`), and ``results.md`` lists every run's rows.
+
 Output folder: ``results.md`` and ``results.json`` (every metric row, the findings, the settings and the wall
 time), ``timings.json`` (each stage's seconds, summed over the invocations on the folder, also in
 ``results.md``), ``robustness.png`` (clean- and noise-trained at 0, 2.5, 5, 7.5 and 10 deg), ``figures/`` (the paper's
@@ -61,6 +66,10 @@ FINDINGS = (
     ("views", "4 source views vs 1", "finetuned", "finetuned-1view"),
 )
 LEVELS = (0.0, 2.5, 5.0, 7.5, 10.0)
+#: The rows that the findings take from the fine-tuned runs, evaluated again for every further training seed
+#: (``--train-seeds``) as ``<row>-seed<k>``: (row, run, source-camera noise in degrees, max source views).
+SEEDED_ROWS = (("finetuned", "finetune", 0.0, None), ("finetuned-1view", "finetune", 0.0, 1),
+               ("finetuned@10", "finetune", 10.0, None), ("noise10@10", "finetune-noise10", 10.0, None))
 
 #: The two domains (the paper: Hypersim for pre-training, Replica for fine-tuning and test): pre-training rooms are
 #: of these types; fine-tuning and test rooms of the others, whose objects (kitchen, dining and bathroom fixtures)
@@ -218,15 +227,25 @@ def length_tags(b: Budget, base: Budget) -> tuple[str, str]:
     return p, f
 
 
-def run_names(b: Budget, base: Budget) -> dict[str, str]:
+def run_names(b: Budget, base: Budget, seeds: int = 1) -> dict[str, str]:
     """Folder names under ``runs/`` of the benchmark's trainings. At ``base``'s step counts (the named budget's):
     ``seg2d``, ``pretrain``, ``finetune``, ``finetune-noise10``. With other ``--pretrain-steps`` or
     ``--finetune-steps`` the names carry the counts (:func:`length_tags`: ``pretrain-p400``,
     ``finetune-p400-f600``, ...), so a rerun with other lengths trains new runs on their own schedules next to the
-    old ones instead of resuming them."""
+    old ones instead of resuming them. With ``seeds`` = K > 1 the fine-tunings of training seeds 1 .. K-1 are
+    ``finetune-seed<k>`` and ``finetune-noise10-seed<k>`` (keys as names, before any length tag)."""
     p, f = length_tags(b, base)
-    return {"seg2d": "seg2d", "pretrain": f"pretrain{p}", "finetune": f"finetune{f}",
-            "finetune-noise10": f"finetune-noise10{f}"}
+    names = {"seg2d": "seg2d", "pretrain": f"pretrain{p}"}
+    for k in range(seeds):
+        for run in ("finetune", "finetune-noise10"):
+            names[seeded(run, k)] = f"{run}{f}" + ("" if k == 0 else f"-seed{k}")
+    return names
+
+
+def seeded(name: str, k: int) -> str:
+    """The name of a fine-tuned run or row (``finetune``, ``noise10@10``, ...) for training seed ``k``: itself for
+    seed 0 (the benchmark's default run), else ``<name>-seed<k>``."""
+    return name if k == 0 else f"{name}-seed{k}"
 
 
 def default_finetune_preset(preset: str) -> str:
@@ -238,11 +257,14 @@ def default_finetune_preset(preset: str) -> str:
 
 
 def train_all(out: Path, b: Budget, preset: str, log, device: str = "auto",
-              names: dict[str, str] | None = None, finetune_preset: str | None = None) -> dict[str, Path]:
+              names: dict[str, str] | None = None, finetune_preset: str | None = None,
+              seeds: int = 1) -> dict[str, Path]:
     """The 2D network, then ViewSeg pre-trained with ``preset`` (encoder from the 2D network) and fine-tuned twice
     from it with ``finetune_preset`` (default: :func:`default_finetune_preset`), on ``device`` (auto: CUDA when
-    there is one), into ``runs/<names[...]>`` (:func:`run_names`; default: the budget's names)."""
-    names = names or run_names(b, b)
+    there is one), into ``runs/<names[...]>`` (:func:`run_names`; default: the budget's names). With ``seeds`` =
+    K > 1 both fine-tunings are repeated with ``optim.seed`` 1 .. K-1 (other batches and noise draws, the same
+    pre-trained start)."""
+    names = names or run_names(b, b, seeds)
     finetune_preset = finetune_preset or default_finetune_preset(preset)
     pre, ft, _ = _rooms(out, b)
     data, runs = str(out / "dataset"), out / "runs"
@@ -253,10 +275,12 @@ def train_all(out: Path, b: Budget, preset: str, log, device: str = "auto",
     _run([*train, "--preset", preset, "--scenes", *pre, "--out", str(paths["pretrain"]), "--steps",
           str(b.pretrain_steps), "--init-encoder-from", str(paths["seg2d"])], log, out,
          "pre-training" + ("" if names["pretrain"] == "pretrain" else f" {names['pretrain']}"))
-    for key, noise in (("finetune", "0"), ("finetune-noise10", "10")):
-        _run([*train, "--preset", finetune_preset, "--scenes", *ft, "--out", str(paths[key]), "--steps",
-              str(b.finetune_steps), "--init-from", str(paths["pretrain"]), "--camera-noise-deg", noise], log, out,
-             f"fine-tuning {names[key]}")
+    for k in range(seeds):
+        for run, noise in (("finetune", "0"), ("finetune-noise10", "10")):
+            key = seeded(run, k)
+            _run([*train, "--preset", finetune_preset, "--scenes", *ft, "--out", str(paths[key]), "--steps",
+                  str(b.finetune_steps), "--init-from", str(paths["pretrain"]), "--camera-noise-deg", noise,
+                  *(["--set", f"optim.seed={k}"] if k else [])], log, out, f"fine-tuning {names[key]}")
     return paths
 
 
@@ -352,10 +376,11 @@ class Evaluator:
         return self.row(variant, make, self.key(self.runs["seg2d"], baseline=variant))
 
 
-def evaluate_all(ev: Evaluator, tags: tuple[str, str] = ("", "")) -> dict:
+def evaluate_all(ev: Evaluator, tags: tuple[str, str] = ("", ""), seeds: int = 1) -> dict:
     """Every row of the benchmark: name -> EvalResult. The rows of the pre-trained model are saved as
     ``eval/<name><tags[0]>``, those of the fine-tuned ones as ``eval/<name><tags[1]>`` (:func:`length_tags`), the
-    baselines' (which depend on the 2D network only) as ``eval/<name>``."""
+    baselines' (which depend on the 2D network only) as ``eval/<name>``. With ``seeds`` = K > 1, the
+    :data:`SEEDED_ROWS` of training seeds 1 .. K-1 as well (``finetuned-seed1``, ...)."""
     def row(name: str, run: str, *args, **kwargs):  # the row of runs[run], saved under its length tag
         tag = tags[0] if run == "pretrain" else tags[1]
         return ev.viewseg(name, ev.runs[run], *args, stem=name + tag, **kwargs)
@@ -368,6 +393,9 @@ def evaluate_all(ev: Evaluator, tags: tuple[str, str] = ("", "")) -> dict:
         row(f"finetuned@{level:g}", "finetune", level)
     for level in LEVELS:
         row(f"noise10@{level:g}", "finetune-noise10", level)
+    for k in range(1, seeds):
+        for name, run, noise, views in SEEDED_ROWS:
+            row(seeded(name, k), seeded(run, k), noise, max_sources=views)
     for v in ("cloudseg", "oracle"):
         ev.baseline(v)
     results = dict(ev.results)
@@ -415,18 +443,24 @@ def run_ablations(ev: Evaluator, preset: str, num_resamples: int, seed: int) -> 
     return "\n".join(lines) + "\n"
 
 
-def findings(results: dict, num_resamples: int, seed: int) -> list[dict]:
-    """The four findings for mIoU (and depth L1 alongside), each with its paired bootstrap interval."""
-    from viewseg.eval.bootstrap import paired_bootstrap
+def findings(results: dict, num_resamples: int, seed: int, seeds: int = 1) -> list[dict]:
+    """The four findings for mIoU (and depth L1 alongside), each with its paired bootstrap interval. With
+    ``seeds`` = K > 1 a fine-tuned model's side is the mean of its K training runs (:data:`SEEDED_ROWS`) and the
+    interval covers the runs as well as the pairs (:func:`viewseg.eval.bootstrap.run_bootstrap`; the 4- and
+    1-view rows of one run are drawn together)."""
+    from viewseg.eval.bootstrap import run_bootstrap
     from viewseg.labelmaps import get_label_set
 
+    run_of = {name: run for name, run, _, _ in SEEDED_ROWS}
     stuff = get_label_set(results["finetuned"].label_set).stuff_ids
     out = []
     for key, title, a, b in FINDINGS:
-        miou = paired_bootstrap(results[a].per_pair, results[b].per_pair, lambda s, d: s.compute(stuff).miou,
-                                "mIoU", num_resamples, seed=seed)
-        l1 = paired_bootstrap(results[a].per_pair, results[b].per_pair, lambda s, d: d.compute().l1,
-                              "depth L1 (m)", num_resamples, seed=seed)
+        ra, rb = ([results[seeded(x, k)].per_pair for k in range(seeds if x in run_of else 1)] for x in (a, b))
+        same = a in run_of and run_of.get(b) == run_of[a]
+        miou = run_bootstrap(ra, rb, lambda s, d: s.compute(stuff).miou, "mIoU", num_resamples, seed=seed,
+                             paired_runs=same)
+        l1 = run_bootstrap(ra, rb, lambda s, d: d.compute().l1, "depth L1 (m)", num_resamples, seed=seed,
+                           paired_runs=same)
         out.append({"finding": key, "title": title, "a": a, "b": b, "miou": miou.to_dict(), "l1": l1.to_dict(),
                     "paper_direction": miou.sign > 0, "significant": miou.excludes_zero})
     return out
@@ -445,6 +479,24 @@ def time_by_stage(timings: dict[str, float]) -> list[str]:
             lines.append(f"| {stage} | {seconds / 60:.1f} |")
     lines.append(f"| total | {sum(timings.values()) / 60:.1f} |")
     return lines
+
+
+def seed_table(results: dict, seeds: int) -> list[str]:
+    """Markdown lines of the fine-tuned rows of each training seed, their mean and range (none for one seed)."""
+    if seeds <= 1:
+        return []
+    names = [name for name, _, _, _ in SEEDED_ROWS]
+    lines = [f"## Training runs ({seeds} fine-tunings of each kind, `optim.seed` 0 .. {seeds - 1}, from the one "
+             "pre-trained run; mIoU, depth L1 in m)", "",
+             "| optim.seed | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
+    vals = [[results[seeded(n, k)] for n in names] for k in range(seeds)]
+    for k, row in enumerate(vals):
+        lines.append(f"| {k} | " + " | ".join(f"{r.semantic.miou:.2f} / {r.depth.l1:.3f}" for r in row) + " |")
+    for what, f in (("mean", lambda xs: sum(xs) / len(xs)), ("max - min", lambda xs: max(xs) - min(xs))):
+        cells = [f"{f([v[j].semantic.miou for v in vals]):.2f} / {f([v[j].depth.l1 for v in vals]):.3f}"
+                 for j in range(len(names))]
+        lines.append(f"| {what} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
 
 
 def write_outputs(out: Path, results: dict, found: list[dict], settings: dict, b: Budget, tag: str = "") -> None:
@@ -467,7 +519,10 @@ def write_outputs(out: Path, results: dict, found: list[dict], settings: dict, b
              f"pre-training ({settings['preset']}) + {b.finetune_steps} fine-tuning steps "
              f"({settings['finetune_preset']}); command: `{settings['command']}`", "",
              markdown_table({k: (v.semantic, v.depth) for k, v in rows.items()}), "",
-             "## Findings (a - b, paired bootstrap 95% interval over test pairs)", "",
+             *seed_table(results, settings["train_seeds"]),
+             "## Findings (a - b, paired bootstrap 95% interval over test pairs"
+             + (f"; a fine-tuned side is the mean of its {settings['train_seeds']} training runs, which the "
+                f"interval draws too" if settings["train_seeds"] > 1 else "") + ")", "",
              "| finding | a | b | d mIoU [95% CI] | paper's direction | CI excludes 0 | d depth L1 (m) [95% CI] |",
              "|---|---|---|---|---|---|---|"]
     for f in found:
@@ -476,10 +531,11 @@ def write_outputs(out: Path, results: dict, found: list[dict], settings: dict, b
                      f"{m['high']:+.2f}] | {'yes' if f['paper_direction'] else 'no'} | "
                      f"{'yes' if f['significant'] else 'no'} | {d['difference']:+.3f} [{d['low']:+.3f}, "
                      f"{d['high']:+.3f}] |")
-    ft = results["finetuned"]
-    ratio = f"{100 * ft.semantic.miou / oracle:.0f}%" if oracle > 0 else "undefined"
-    lines += ["", f"Fine-tuned ViewSeg mIoU / oracle mIoU: {ft.semantic.miou:.2f} / {oracle:.2f} = {ratio} "
-                  f"(the paper on Replica: 30.2 / 56.2 = 54%).", "",
+    seeds = settings["train_seeds"]
+    ft = sum(results[seeded("finetuned", k)].semantic.miou for k in range(seeds)) / seeds
+    ratio = f"{100 * ft / oracle:.0f}%" if oracle > 0 else "undefined"
+    lines += ["", f"Fine-tuned ViewSeg mIoU{f' (mean of {seeds} runs)' if seeds > 1 else ''} / oracle mIoU: "
+                  f"{ft:.2f} / {oracle:.2f} = {ratio} (the paper on Replica: 30.2 / 56.2 = 54%).", "",
               "## Time by stage (summed over every invocation on this output folder: timings.json)", "",
               *time_by_stage(settings["stage_seconds"])]
     write_text(out / f"results{tag}.md", "\n".join(lines) + "\n")
@@ -526,7 +582,15 @@ def main(argv: list[str] | None = None) -> int:
                              f"{'-f<F>' if opt == 'finetune' else ''}, and write results-p<P>[-f<F>].md/.json, "
                              f"robustness-..., figures-... and eval/<row>-p<P>[-f<F>].*, beside the default "
                              f"run's, which stay as they are")
+    ap.add_argument("--train-seeds", type=int, default=1, metavar="K",
+                    help="fine-tune K times, clean and noise-trained alike, with optim.seed 0 .. K-1 from the one "
+                         "pre-trained run (runs/finetune-seed<k>, eval/<row>-seed<k>): the findings then compare "
+                         "the runs' means and their intervals cover the training runs as well as the test pairs. "
+                         "Each further seed adds two fine-tunings and 4 evaluation rows (about 26 min on the "
+                         "2-core Zen 4 VM, from its stage times). Default 1: the benchmark's own run")
     args = ap.parse_args(argv)
+    if args.train_seeds < 1:
+        ap.error(f"--train-seeds must be >= 1, got {args.train_seeds}")
     out = args.out or Path("outputs") / "quality" / f"seed{args.seed}"
     from viewseg.core.config import ConfigError
     from viewseg.train.config import preset
@@ -556,20 +620,21 @@ def main(argv: list[str] | None = None) -> int:
         seg2d = train_seg2d(out, b, args.preset, log, args.device)
         return _ablations(Evaluator(out, b, {"seg2d": seg2d}, log, args.device), args, t0)
     tags = length_tags(b, base)
-    runs = train_all(out, b, args.preset, log, args.device, run_names(b, base), args.finetune_preset)
+    seeds = args.train_seeds
+    runs = train_all(out, b, args.preset, log, args.device, run_names(b, base, seeds), args.finetune_preset, seeds)
     ev = Evaluator(out, b, runs, log, args.device)
-    results = evaluate_all(ev, tags)
+    results = evaluate_all(ev, tags, seeds)
     tag = tags[1]
     if b.figures:
         _run([_bin("viewseg-figures"), str(out / "predictions" / f"finetuned{tag}"), str(out / "dataset"), "--out",
               str(out / f"figures{tag}"), "--max", str(b.figures), "--no-progress"], log, out, f"figures{tag}")
-    found = findings(results, args.resamples, args.seed)
+    found = findings(results, args.resamples, args.seed, seeds)
     wall = (time.perf_counter() - t0) / 60
     from viewseg.core.io import read_json
 
     stages = read_json(out / "timings.json")  # every stage's seconds, all invocations
     settings = {"seed": args.seed, "budget": args.budget, **asdict(b), "preset": args.preset,
-                "finetune_preset": args.finetune_preset,
+                "finetune_preset": args.finetune_preset, "train_seeds": seeds,
                 "test_rooms": _rooms(out, b)[2], "pretrain_rooms": _rooms(out, b)[0],
                 "finetune_rooms": _rooms(out, b)[1], "label_set": results["finetuned"].label_set,
                 "runs": {k: str(v.relative_to(out)) for k, v in runs.items()},

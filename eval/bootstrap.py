@@ -8,6 +8,9 @@ their difference ``a - b``. The interval is the ``(1 - level) / 2`` and ``(1 + l
 differences; the estimate is the difference on the full set. Pairing (the same resample for both methods) removes
 the variation that both methods share (hard and easy pairs).
 
+Across training runs (:func:`run_bootstrap`): the runs of each method are drawn with replacement as well, so that
+the interval also covers how much another training run of the same recipe would move the metric.
+
 Per-pair accumulators come from :func:`viewseg.eval.evaluate.evaluate` (``EvalResult.per_pair``).
 """
 
@@ -54,6 +57,9 @@ class Difference:
     """Coverage of [low, high], e.g. 0.95."""
     num_pairs: int
     num_resamples: int
+    runs_a: int = 1
+    """Training runs of method a averaged (:func:`run_bootstrap`; 1 for :func:`paired_bootstrap`)."""
+    runs_b: int = 1
 
     @property
     def excludes_zero(self) -> bool:
@@ -70,7 +76,8 @@ class Difference:
     def to_dict(self) -> dict:
         return {"metric": self.metric, "a": self.a, "b": self.b, "difference": self.estimate, "low": self.low,
                 "high": self.high, "level": self.level, "excludes_zero": self.excludes_zero,
-                "num_pairs": self.num_pairs, "num_resamples": self.num_resamples}
+                "num_pairs": self.num_pairs, "num_resamples": self.num_resamples, "runs_a": self.runs_a,
+                "runs_b": self.runs_b}
 
 
 def _stack(pairs: Sequence[PairAccumulators]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -154,6 +161,68 @@ def paired_bootstrap(
     else:
         low = high = math.nan
     return Difference(name, va, vb, va - vb, float(low), float(high), level, P, num_resamples)
+
+
+def run_bootstrap(
+    a_runs: Sequence[Sequence[PairAccumulators]],
+    b_runs: Sequence[Sequence[PairAccumulators]],
+    metric: Metric,
+    name: str = "metric",
+    num_resamples: int = 2000,
+    level: float = 0.95,
+    seed: int = 0,
+    paired_runs: bool = False,
+) -> Difference:
+    """The difference of two methods' metrics averaged over their training runs, with an interval that covers
+    both the test pairs and the spread between training runs (a two-level percentile bootstrap).
+
+    The estimate is ``mean_k metric(a_runs[k]) - mean_k metric(b_runs[k])`` on all pairs. Each resample draws the
+    test pairs with replacement (the same draw for every run of both methods, as :func:`paired_bootstrap`, whose
+    weights it uses with the same ``seed``) and, independently, as many runs of each method as it has, with
+    replacement; its difference is that of the drawn runs' mean metrics on the drawn pairs. With one run each
+    this is :func:`paired_bootstrap` exactly. ``paired_runs``: run k of a and of b come from the same training
+    (e.g. one model given 4 source views or 1), so one draw of run indices serves both.
+
+    Args:
+        a_runs, b_runs: per training run, the per-pair accumulators of the same test pairs in the same order.
+        metric, name, num_resamples, level, seed: as :func:`paired_bootstrap`.
+        paired_runs: draw the same runs for a and b (needs as many runs of each).
+    Raises:
+        ValueError: no runs, runs of different pairs, a level outside (0, 1), or ``paired_runs`` with different
+            run counts.
+    """
+    if not a_runs or not b_runs:
+        raise ValueError("run bootstrap needs at least one run of each method")
+    if paired_runs and len(a_runs) != len(b_runs):
+        raise ValueError(f"paired runs need as many runs of each method, got {len(a_runs)} and {len(b_runs)}")
+    P = len(a_runs[0])
+    if any(len(r) != P for r in (*a_runs, *b_runs)):
+        raise ValueError(f"run bootstrap needs the same pairs in every run, got "
+                         f"{sorted({len(r) for r in (*a_runs, *b_runs)})} pairs")
+    if len(a_runs) == 1 and len(b_runs) == 1:
+        return paired_bootstrap(a_runs[0], b_runs[0], metric, name, num_resamples, level, seed)
+    if not 0 < level < 1:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    if not P:
+        raise ValueError("no test pairs")
+    full = np.ones((1, P), dtype=np.int64)
+    va = float(np.mean([metric_values(r, metric, full)[0] for r in a_runs]))
+    vb = float(np.mean([metric_values(r, metric, full)[0] for r in b_runs]))
+    w = resample_weights(P, num_resamples, seed)  # (R, P), as paired_bootstrap's
+    ma = np.stack([metric_values(r, metric, w) for r in a_runs])  # (Ka, R): run k's metric on resample r
+    mb = np.stack([metric_values(r, metric, w) for r in b_runs])  # (Kb, R)
+    rng = np.random.default_rng([int(seed), 0x72756E73])  # the runs' draws, apart from the pairs'
+    cols = np.arange(num_resamples)
+    ia = rng.integers(0, len(a_runs), size=(len(a_runs), num_resamples))  # (Ka, R) drawn runs of a
+    ib = ia if paired_runs else rng.integers(0, len(b_runs), size=(len(b_runs), num_resamples))  # (Kb, R)
+    diffs = ma[ia, cols].mean(axis=0) - mb[ib, cols].mean(axis=0)  # (R,)
+    diffs = diffs[np.isfinite(diffs)]
+    if diffs.size:
+        low, high = np.quantile(diffs, [(1 - level) / 2, (1 + level) / 2])
+    else:
+        low = high = math.nan
+    return Difference(name, va, vb, va - vb, float(low), float(high), level, P, num_resamples, len(a_runs),
+                      len(b_runs))
 
 
 def save_pairs(path: str | Path, pairs: Sequence[PairAccumulators]) -> Path:

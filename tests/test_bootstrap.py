@@ -5,7 +5,7 @@ import itertools
 import numpy as np
 import pytest
 
-from viewseg.eval.bootstrap import PairAccumulators, paired_bootstrap, resample_weights
+from viewseg.eval.bootstrap import PairAccumulators, paired_bootstrap, resample_weights, run_bootstrap
 from viewseg.eval.metrics import DepthAccumulator, SemanticConfusion
 
 
@@ -79,6 +79,47 @@ def test_mismatched_pairs_are_refused():
         paired_bootstrap([depth_pair(0.0)], [depth_pair(0.0), depth_pair(0.0)], l1)
     with pytest.raises(ValueError, match="no test pairs"):
         paired_bootstrap([], [], l1)
+
+
+def test_run_bootstrap_with_one_run_each_is_the_paired_bootstrap():
+    a = [depth_pair(e) for e in (0.1, 0.0, 0.4, 0.2)]
+    b = [depth_pair(e) for e in (0.0, 0.3, 0.1, 0.1)]
+    assert run_bootstrap([a], [b], l1, "l1", num_resamples=300, seed=4) == paired_bootstrap(
+        a, b, l1, "l1", num_resamples=300, seed=4)
+
+
+def test_run_bootstrap_covers_the_spread_between_runs():
+    """Two runs of a, one with no error and one 2 cm off on every pair, against b with no error: the estimate is
+    the runs' mean, 1 cm; the pairs do not matter (every pair alike within a run) and the two drawn runs' mean is
+    0, 1 or 2 cm with probabilities 1/4, 1/2, 1/4, so the 95% interval is [0, 2 cm] and the 40% one [1 cm, 1 cm]."""
+    a_runs = [[depth_pair(0.0) for _ in range(5)], [depth_pair(0.02) for _ in range(5)]]
+    b_runs = [[depth_pair(0.0) for _ in range(5)]]
+    d = run_bootstrap(a_runs, b_runs, l1, "l1", num_resamples=20000, seed=0)
+    assert d.estimate == pytest.approx(0.01) and d.a == pytest.approx(0.01) and d.b == 0
+    assert (d.runs_a, d.runs_b, d.num_pairs) == (2, 1, 5)
+    assert d.low == pytest.approx(0.0) and d.high == pytest.approx(0.02) and not d.excludes_zero
+    mid = run_bootstrap(a_runs, b_runs, l1, "l1", num_resamples=20000, level=0.4, seed=0)
+    assert mid.low == pytest.approx(0.01) and mid.high == pytest.approx(0.01)
+    # the same with one run only: the paired bootstrap of run 1 alone, a zero-width interval at 2 cm
+    one = run_bootstrap(a_runs[1:], b_runs, l1, num_resamples=200)
+    assert one.low == pytest.approx(0.02) and one.high == pytest.approx(0.02)
+
+
+def test_paired_runs_draw_the_same_run_of_both_methods():
+    """Run k of b is run k of a plus 1 cm everywhere; the runs differ a lot. Drawn together, the difference is
+    exactly -1 cm in every resample; drawn apart, the runs' spread widens the interval."""
+    a_runs = [[depth_pair(e) for _ in range(4)] for e in (0.0, 0.5, 1.0)]
+    b_runs = [[depth_pair(e + 0.01) for _ in range(4)] for e in (0.0, 0.5, 1.0)]
+    d = run_bootstrap(a_runs, b_runs, l1, num_resamples=500, paired_runs=True)
+    assert d.estimate == pytest.approx(-0.01) and d.low == pytest.approx(-0.01) and d.high == pytest.approx(-0.01)
+    apart = run_bootstrap(a_runs, b_runs, l1, num_resamples=500)
+    assert apart.estimate == pytest.approx(-0.01) and apart.low < -0.2 and apart.high > 0.2
+    with pytest.raises(ValueError, match="as many runs"):
+        run_bootstrap(a_runs, b_runs[:2], l1, paired_runs=True)
+    with pytest.raises(ValueError, match="same pairs in every run"):
+        run_bootstrap(a_runs, [b_runs[0][:3]], l1)
+    with pytest.raises(ValueError, match="at least one run"):
+        run_bootstrap([], b_runs, l1)
 
 
 def test_per_pair_accumulators_round_trip_through_npz(tmp_path):

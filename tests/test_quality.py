@@ -8,6 +8,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+import yaml
 
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -107,6 +108,35 @@ def test_quality_benchmark_smoke(tmp_path, capsys):
     assert times3["evaluation pretrained"] == times2["evaluation pretrained"]  # reused
     assert times3["evaluation cloudseg"] == times2["evaluation cloudseg"]
     assert (out / "robustness-p2-f3.png").stat().st_size > 1000 and list((out / "figures-p2-f3").glob("*.png"))
+    # a second training seed: both fine-tunings again with optim.seed 1 from the same pre-trained run, 4 more rows;
+    # seed 0's runs and rows are reused, and the findings compare the runs' means with intervals over the runs
+    assert quality.main(["--seed", "3", "--out", str(out), "--budget", "smoke", "--preset", "cpu-tiny",
+                         "--resamples", "50", "--train-seeds", "2"]) == 0
+    two = json.loads((out / "results.json").read_text())
+    assert two["settings"]["train_seeds"] == 2
+    assert two["settings"]["runs"]["finetune-noise10-seed1"] == "runs/finetune-noise10-seed1"
+    for run, noise in (("finetune-seed1", 0), ("finetune-noise10-seed1", 10)):
+        cfg = yaml.safe_load((out / "runs" / run / "config.yaml").read_text())
+        assert cfg["optim"]["seed"] == 1 and cfg["data"]["camera_noise_deg"] == noise, run
+        assert cfg["optim"]["steps"] == 2, run
+    assert yaml.safe_load((out / "runs" / "finetune" / "config.yaml").read_text())["optim"]["seed"] == 0
+    times4 = json.loads((out / "timings.json").read_text())
+    assert times4["evaluation finetuned"] == times3["evaluation finetuned"]  # reused
+    assert "fine-tuning finetune-noise10-seed1" in times4
+    assert {k for k in times4 if k.endswith("-seed1") and k.startswith("evaluation ")} == {
+        "evaluation finetuned-seed1", "evaluation finetuned-1view-seed1", "evaluation finetuned@10-seed1",
+        "evaluation noise10@10-seed1"}
+    rows2 = two["rows"]
+    assert rows2["finetuned"] == doc["rows"]["finetuned"] and rows2["finetuned-1view-seed1"]["num_pairs"] == 3
+    by = {f["finding"]: f for f in two["findings"]}
+    mean = (rows2["finetuned"]["semantic"]["miou"] + rows2["finetuned-seed1"]["semantic"]["miou"]) / 2
+    assert by["finetune"]["miou"]["a"] == pytest.approx(mean)
+    assert by["finetune"]["miou"]["b"] == pytest.approx(rows2["pretrained"]["semantic"]["miou"])
+    assert [(by[k]["miou"]["runs_a"], by[k]["miou"]["runs_b"]) for k in by] == [(2, 1), (2, 2), (2, 1), (2, 1),
+                                                                                  (2, 2)]
+    text2 = (out / "results.md").read_text()
+    assert "## Training runs (2 fine-tunings of each kind" in text2 and "| max - min |" in text2
+    assert "mean of its 2 training runs" in text2 and "(mean of 2 runs) / oracle" in text2
 
 
 def test_time_by_stage_and_timed(tmp_path):
