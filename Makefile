@@ -64,7 +64,8 @@ test: install
 # (README, "Quality").
 # Results in outputs/quality/seed$(SEED)/results.md. DEVICE: auto (CUDA when there is one), cpu, cuda or cuda:N.
 # QUALITY_ARGS: more options of benchmarks/quality.py, e.g. "--finetune-steps 300" (runs of their own beside the
-# default ones, in the same folder, and results-p<P>-f<F>.md beside results.md).
+# default ones, in the same folder, and results-p<P>-f<F>.md beside results.md), or "--train-seeds 3" (both
+# fine-tunings three times; the findings' intervals then cover the training runs too).
 SEED ?= 0
 DEVICE ?= auto
 QUALITY_ARGS ?=

@@ -241,7 +241,10 @@ CPU_QUALITY = TrainConfig(
   ``optim.seed=1`` gave 12.08 at 10 deg (-0.29 [-1.18, +0.52] vs clean) and 17.03 without noise (-1.11 [-1.86,
   -0.25]); against every-step noise it is +2.54 [+1.57, +3.50] without noise but +0.71 [-0.09, +1.49] at 10 deg.
   Beating clean training, and a quarter over a half, are within one seed's spread (a quarter kept: seed 0
-  favoured it, a half was not rerun).
+  favoured it). With the fine-tuning preset (600 steps of :data:`CPU_QUALITY_FINETUNE`, the benchmark's seed-0
+  rooms, 2 threads, measured 2026-12-22) half of the steps lost to a quarter at both levels: 12.24 mIoU at 10 deg
+  and 16.63 without noise, -1.35 [-1.90, -0.76] and -2.95 [-3.73, -2.39] against the quarter's 13.59 and 19.58
+  (and -1.59 [-2.51, -0.70] against clean training at 10 deg).
 
 Kept from the paper (measured 2026-12-20 at 300 pre-training steps, README "Ablations of cpu-quality"): the
 sampling range 0.1-20 m (0.1-10 m, which still holds the deepest of the benchmark's rooms at 9.1 m and halves the
