@@ -283,7 +283,9 @@ this preset (``benchmarks/quality.py --finetune-preset``); its seed-0 run (READM
 2 threads instead of 1, gave 20.86 mIoU / 0.417 m: -0.39 [-1.49, +0.79] mIoU and -0.240 m against 300 steps of
 cpu-quality, and -1.69 [-2.31, -1.15] against the 1-thread run, a training spread as large as the gain; with
 ``optim.seed`` 1 and 2 (1 thread) 23.34 / 0.421 m and 22.88 / 0.381 m: four runs span 20.86-23.34 mIoU (mean
-22.41) and 0.381-0.421 m (mean 0.405). What the preset surely buys is depth."""
+22.41) and 0.381-0.421 m (mean 0.405). In the benchmark with ``--train-seeds 3`` (2 threads, measured 2026-12-22)
+seeds 1 and 2 gave 23.33 / 0.405 m and 22.69 / 0.380 m: the three runs average 22.29 mIoU and 0.401 m, +2.87
+[+1.21, +4.53] over CloudSeg with the runs in the interval. What the preset surely buys is depth."""
 
 PAPER = TrainConfig(
     model=ModelConfig(backbone="resnet50", num_classes=41, n_coarse=64, n_fine=64),
