@@ -122,6 +122,16 @@ def resample_weights(num_pairs: int, num_resamples: int, seed: int) -> np.ndarra
     return w
 
 
+def _interval(diffs: np.ndarray, level: float) -> tuple[float, float]:
+    """The percentile interval of the resampled differences ``diffs`` (R,), NaN resamples dropped (NaN, NaN when
+    none is left)."""
+    diffs = diffs[np.isfinite(diffs)]
+    if not diffs.size:
+        return math.nan, math.nan
+    low, high = np.quantile(diffs, [(1 - level) / 2, (1 + level) / 2])
+    return float(low), float(high)
+
+
 def paired_bootstrap(
     a: Sequence[PairAccumulators],
     b: Sequence[PairAccumulators],
@@ -155,12 +165,8 @@ def paired_bootstrap(
     va, vb = float(metric_values(a, metric, full)[0]), float(metric_values(b, metric, full)[0])
     w = resample_weights(P, num_resamples, seed)
     diffs = metric_values(a, metric, w) - metric_values(b, metric, w)  # (R,)
-    diffs = diffs[np.isfinite(diffs)]
-    if diffs.size:
-        low, high = np.quantile(diffs, [(1 - level) / 2, (1 + level) / 2])
-    else:
-        low = high = math.nan
-    return Difference(name, va, vb, va - vb, float(low), float(high), level, P, num_resamples)
+    low, high = _interval(diffs, level)
+    return Difference(name, va, vb, va - vb, low, high, level, P, num_resamples)
 
 
 def run_bootstrap(
@@ -216,13 +222,8 @@ def run_bootstrap(
     ia = rng.integers(0, len(a_runs), size=(len(a_runs), num_resamples))  # (Ka, R) drawn runs of a
     ib = ia if paired_runs else rng.integers(0, len(b_runs), size=(len(b_runs), num_resamples))  # (Kb, R)
     diffs = ma[ia, cols].mean(axis=0) - mb[ib, cols].mean(axis=0)  # (R,)
-    diffs = diffs[np.isfinite(diffs)]
-    if diffs.size:
-        low, high = np.quantile(diffs, [(1 - level) / 2, (1 + level) / 2])
-    else:
-        low = high = math.nan
-    return Difference(name, va, vb, va - vb, float(low), float(high), level, P, num_resamples, len(a_runs),
-                      len(b_runs))
+    low, high = _interval(diffs, level)
+    return Difference(name, va, vb, va - vb, low, high, level, P, num_resamples, len(a_runs), len(b_runs))
 
 
 def save_pairs(path: str | Path, pairs: Sequence[PairAccumulators]) -> Path:
