@@ -264,19 +264,25 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
 # ---------------------------------------------------------------------------------------------- fine-tuning
 
 
+#: Layers of the implicit function that start at zero, where the model computes what it did without them, so that
+#: ``--init-from`` a checkpoint that lacks them starts them there (:func:`load_for_finetune`).
+ZERO_START = ("skip_gate", "lin_spread")
+
+
 def load_for_finetune(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[str], None] = print) -> list[str]:
     """Initialise ``model`` from a checkpoint's weights (``--init-from``); returns the re-initialised names.
 
     Parameters whose shape differs only in the class dimension (the checkpoint's ``model.num_classes`` against
     the model's) belong to the semantic head: they keep the model's fresh initialisation, and a message names
-    them. So do the semantic skip's view gates (``skip_gate``, ``model.semantic_skip_pool=learned``) missing from
-    a checkpoint trained without them: they start at zero, where the pool is the mean such a checkpoint used.
+    them. So do the layers that start at zero (:data:`ZERO_START`: the semantic skip's view gates ``skip_gate`` of
+    ``model.semantic_skip_pool=learned``, the views' spread ``lin_spread`` of ``model.view_spread``) missing from a
+    checkpoint trained without them: at zero the model computes what such a checkpoint did.
     Any other shape mismatch, missing or unexpected parameter raises :class:`CheckpointError` naming it.
     """
     own = model.state_dict()
     old_k = int(ckpt.config.get("model", {}).get("num_classes", -1))
     new_k = int(getattr(getattr(model, "cfg", None), "num_classes", -1))
-    gates = sorted(k for k in set(own) - set(ckpt.model) if k.split(".")[-2:-1] == ["skip_gate"])
+    gates = sorted(k for k in set(own) - set(ckpt.model) if set(k.split(".")[-2:-1]) & set(ZERO_START))
     missing = sorted(set(own) - set(ckpt.model) - set(gates))
     unexpected = sorted(set(ckpt.model) - set(own))
     if missing or unexpected:
@@ -284,7 +290,8 @@ def load_for_finetune(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[s
                               f"unexpected {unexpected[:8]} (different backbone or architecture settings?)")
     reinit, load = [], {}
     if gates:
-        log(f"init-from {ckpt.path}: it has no semantic-skip view gates; {', '.join(gates)} start at zero (the mean)")
+        log(f"init-from {ckpt.path}: it has no {' or '.join(sorted({k.split('.')[-2] for k in gates}))}; "
+            f"{', '.join(gates)} start at zero (computing what the checkpoint did)")
     for name, mine in own.items():
         if name in gates:
             load[name] = torch.zeros_like(mine)

@@ -122,6 +122,15 @@ class ModelConfig:
     combination, so the field can learn which views see the point. The gate starts at zero (the mean), and a
     checkpoint without it (``--init-from`` a ``mean`` run) loads with the gate at that start."""
 
+    view_spread: bool = False
+    """Add to the state where the source views meet a linear map (``lin_spread``, hidden -> hidden, zero at the
+    start) of how much the views' states disagree there: per channel, the mean absolute deviation over views from
+    their mean (IBRNet's variance cue, in a form whose gradient stays finite when the views agree). The mean alone
+    cannot tell a point every view sees alike from one where they contradict each other, as they do off the
+    surfaces and when source cameras are perturbed, so without it noise-aware training has nothing to learn to
+    hedge from. A checkpoint without it (``--init-from``) loads with ``lin_spread`` at zero, computing what the
+    checkpoint did. Not in the paper: the paper preset keeps it off."""
+
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
             raise ValueError(f"backbone must be one of {BACKBONES}, got {self.backbone!r}")
@@ -154,6 +163,8 @@ class ModelConfig:
         if self.semantic_skip_pool != "mean" and not self.semantic_skip:
             raise ValueError(f"semantic_skip_pool={self.semantic_skip_pool!r} needs semantic_skip on "
                              f"(without the skip, set semantic_skip_pool=mean too)")
+        if self.view_spread and self.released_quirk:
+            raise ValueError("view_spread needs released_quirk off (the released model has no such layer)")
         if not self.depth_weight >= 0:
             raise ValueError(f"depth_weight must be >= 0, got {self.depth_weight}")
 

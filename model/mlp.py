@@ -5,6 +5,7 @@ Per source view j, for every point x (paper Sec. 3.2, supplementary):
     h_j = lin_in(gamma(x_j), d_j)                        x_j, d_j: point and unit view direction in camera j's frame
     for i < combine_layer:   h_j = block_i(h_j + lin_z[i](phi_j(x)))        phi_j: sampled 256-d feature
     h = mean_j h_j                                        (after block combine_layer - 1)
+    (view_spread)   h += lin_spread(mean_j |h_j - mean_j h_j|)       how much the views disagree, per channel
     remaining trunk blocks on h (none with the defaults 5 = 3 + 2)
     rgb, sigma = sigmoid / relu of rgb_out(relu(rgb_head(h)))           n_head_blocks blocks (sigma: softplus option)
     logits     = sem_out(relu(sem_head(h)))                              n_head_blocks blocks
@@ -78,6 +79,7 @@ class ResnetFC(nn.Module):
         density_activation: str = "relu",
         semantic_skip: bool = False,
         semantic_skip_pool: str = "mean",
+        view_spread: bool = False,
     ):
         super().__init__()
         if semantic_skip and released_quirk:
@@ -106,6 +108,13 @@ class ResnetFC(nn.Module):
             raise ValueError(f"semantic_skip_pool must be mean or learned, got {semantic_skip_pool!r}")
         if semantic_skip_pool == "learned" and not semantic_skip:
             raise ValueError("semantic_skip_pool='learned' needs semantic_skip")
+        if view_spread and released_quirk:
+            raise ValueError("view_spread is not part of the released model: it needs released_quirk=False")
+        self.lin_spread = None
+        if view_spread:  # zero: the combined state starts as the plain mean
+            self.lin_spread = nn.Linear(hidden, hidden)
+            nn.init.zeros_(self.lin_spread.weight)
+            nn.init.zeros_(self.lin_spread.bias)
         self.skip_gate = None
         if semantic_skip_pool == "learned":  # zero: equal weights, i.e. the mean, until it learns
             self.skip_gate = nn.Linear(hidden, 1)
@@ -158,6 +167,15 @@ class ResnetFC(nn.Module):
         weights = torch.softmax(scores, dim=1).to(skip.dtype)  # (B, V, N, 1)
         return (weights * skip).sum(dim=1)
 
+    def _combine(self, h_views: torch.Tensor) -> torch.Tensor:
+        """(B, V, N, hidden) per-view states -> (B, N, hidden): their mean, plus with ``lin_spread`` a linear map of
+        their mean absolute deviation from it."""
+        h = h_views.mean(dim=1)  # (B, N, hidden)
+        if self.lin_spread is None:
+            return h
+        spread = (h_views - h[:, None]).abs().mean(dim=1)  # (B, N, hidden); 0 where the views agree (or V = 1)
+        return h + self.lin_spread(spread)
+
     def forward(self, x: torch.Tensor, z_terms: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """
         Args:
@@ -179,13 +197,13 @@ class ResnetFC(nn.Module):
             for i, block in enumerate(self.trunk):
                 if i == self.combine_layer:
                     skip = self._pool_skip(skip, h)
-                    h = h.mean(dim=1)  # (B, N, hidden)
+                    h = self._combine(h)  # (B, N, hidden)
                 if i < self.combine_layer:
                     h = h + terms[i]
                 h = block(h)
             if self.combine_layer == len(self.trunk):
                 skip = self._pool_skip(skip, h)
-                h = h.mean(dim=1)  # (B, N, hidden)
+                h = self._combine(h)  # (B, N, hidden)
             rgb_h, sem_h = h, h
             for block in self.rgb_head:
                 rgb_h = block(rgb_h)

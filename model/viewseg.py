@@ -72,6 +72,7 @@ class ViewSeg(nn.Module, Method):
             density_activation=cfg.density_activation,
             semantic_skip=cfg.semantic_skip,
             semantic_skip_pool=cfg.semantic_skip_pool,
+            view_spread=cfg.view_spread,
         )
 
     def mlp(self, fine: bool) -> ResnetFC:
