@@ -32,6 +32,8 @@ Those intervals cover the test pairs, not the training: another fine-tuning seed
 fine-tuned mIoU by 1-2 (README, "Quality"). ``--train-seeds K`` repeats both fine-tunings with ``optim.seed`` 1 ..
 K-1; each finding then compares the runs' means, with an interval drawn over the runs as well as the pairs
 (:func:`viewseg.eval.bootstrap.run_bootstrap`), and ``results.md`` lists every run's rows.
+``benchmarks/finetune_variants.py`` fine-tunes variants of the recipe in the same folder and reports finding 2 for
+each.
 
 Output folder: ``results.md`` and ``results.json`` (every metric row, the findings, the settings and the wall
 time), ``timings.json`` (each stage's seconds, summed over the invocations on the folder, also in
@@ -256,31 +258,46 @@ def default_finetune_preset(preset: str) -> str:
     return f"{preset}-finetune" if f"{preset}-finetune" in PRESETS else preset
 
 
+def pretrain(out: Path, b: Budget, preset: str, log, paths: dict[str, Path], device: str = "auto") -> None:
+    """The 2D network, then ViewSeg pre-trained with ``preset`` (encoder from the 2D network) into
+    ``paths["pretrain"]`` (both resumable)."""
+    train_seg2d(out, b, preset, log, device)
+    _run([_bin("viewseg-train"), "--data", str(out / "dataset"), *_common(device), "--preset", preset, "--scenes",
+          *_rooms(out, b)[0], "--out", str(paths["pretrain"]), "--steps", str(b.pretrain_steps),
+          "--init-encoder-from", str(paths["seg2d"])], log, out,
+         "pre-training" + ("" if paths["pretrain"].name == "pretrain" else f" {paths['pretrain'].name}"))
+
+
+def finetune(out: Path, b: Budget, finetune_preset: str, log, init: Path, run: Path, noise: str,
+             sets: list[str] = (), device: str = "auto") -> None:
+    """One fine-tuning on the fine-tuning rooms from the pre-trained run ``init`` into ``run`` (resumable), with
+    ``noise`` degrees of source-camera noise and the ``--set`` overrides ``sets``."""
+    _run([_bin("viewseg-train"), "--data", str(out / "dataset"), *_common(device), "--preset", finetune_preset,
+          "--scenes", *_rooms(out, b)[1], "--out", str(run), "--steps", str(b.finetune_steps), "--init-from",
+          str(init), "--camera-noise-deg", noise, *(x for kv in sets for x in ("--set", kv))], log, out,
+         f"fine-tuning {run.name}")
+
+
+def _common(device: str) -> list[str]:
+    return ["--set", f"device={device}", "--no-progress", "--resume"]
+
+
 def train_all(out: Path, b: Budget, preset: str, log, device: str = "auto",
               names: dict[str, str] | None = None, finetune_preset: str | None = None,
               seeds: int = 1) -> dict[str, Path]:
-    """The 2D network, then ViewSeg pre-trained with ``preset`` (encoder from the 2D network) and fine-tuned twice
-    from it with ``finetune_preset`` (default: :func:`default_finetune_preset`), on ``device`` (auto: CUDA when
-    there is one), into ``runs/<names[...]>`` (:func:`run_names`; default: the budget's names). With ``seeds`` =
-    K > 1 both fine-tunings are repeated with ``optim.seed`` 1 .. K-1 (other batches and noise draws, the same
-    pre-trained start)."""
+    """:func:`pretrain`, then two fine-tunings from it with ``finetune_preset`` (default:
+    :func:`default_finetune_preset`), on ``device`` (auto: CUDA when there is one), into ``runs/<names[...]>``
+    (:func:`run_names`; default: the budget's names). With ``seeds`` = K > 1 both fine-tunings are repeated with
+    ``optim.seed`` 1 .. K-1 (other batches and noise draws, the same pre-trained start)."""
     names = names or run_names(b, b, seeds)
     finetune_preset = finetune_preset or default_finetune_preset(preset)
-    pre, ft, _ = _rooms(out, b)
-    data, runs = str(out / "dataset"), out / "runs"
-    paths = {k: runs / v for k, v in names.items()}
-    common = ["--set", f"device={device}", "--no-progress", "--resume"]
-    train_seg2d(out, b, preset, log, device)
-    train = [_bin("viewseg-train"), "--data", data, *common]
-    _run([*train, "--preset", preset, "--scenes", *pre, "--out", str(paths["pretrain"]), "--steps",
-          str(b.pretrain_steps), "--init-encoder-from", str(paths["seg2d"])], log, out,
-         "pre-training" + ("" if names["pretrain"] == "pretrain" else f" {names['pretrain']}"))
+    paths = {k: out / "runs" / v for k, v in names.items()}
+    pretrain(out, b, preset, log, paths, device)
     for k in range(seeds):
         for run, noise in (("finetune", "0"), ("finetune-noise10", "10")):
             key = seeded(run, k)
-            _run([*train, "--preset", finetune_preset, "--scenes", *ft, "--out", str(paths[key]), "--steps",
-                  str(b.finetune_steps), "--init-from", str(paths["pretrain"]), "--camera-noise-deg", noise,
-                  *(["--set", f"optim.seed={k}"] if k else [])], log, out, f"fine-tuning {names[key]}")
+            finetune(out, b, finetune_preset, log, paths["pretrain"], paths[key], noise,
+                     [f"optim.seed={k}"] if k else [], device)
     return paths
 
 

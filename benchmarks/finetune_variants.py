@@ -1,0 +1,199 @@
+"""Fine-tuning variants on the quality benchmark's rooms: does a change of the fine-tuning recipe make noise-aware
+training pay off under noise (the benchmark's finding 2), and what does it cost without noise?
+
+    python benchmarks/finetune_variants.py --seed S [--out outputs/quality/seedS] \\
+        --variant "view spread" model.view_spread=true [--variant NAME KEY=VALUE [KEY=VALUE ...] ...]
+
+It works in the folder of the quality benchmark (``benchmarks/quality.py``, with the same ``--seed``,
+``--budget``, ``--preset``, ``--finetune-preset`` and step counts) and reuses or makes its data, 2D network and
+pre-trained run. Then, for the preset itself (the benchmark's own two fine-tunings, ``runs/finetune`` and
+``runs/finetune-noise10``, reused when they are there) and for each ``--variant`` (``--set`` overrides of the
+fine-tuning preset; the model must still load the pre-trained run, as a layer that starts at zero such as
+``model.view_spread`` does), it fine-tunes twice from the pre-trained run, with exact and with 10-deg noisy
+source cameras (``runs/variant-<slug>``, ``runs/variant-<slug>-noise10``). It evaluates the clean-trained model
+without noise and both models at 10 deg, on the benchmark's test pairs with its noise draws (``eval/``, the
+benchmark's own rows reused). Every step resumes.
+
+Output: ``variants.md`` and ``variants.json``. Per recipe: the three rows (mIoU, depth L1), noise- vs
+clean-trained at 10 deg (finding 2 for that recipe, paired bootstrap 95% interval over the test pairs), and each
+variant's two models against the preset's (clean-trained without noise, noise-trained at 10 deg). As in the
+benchmark, the intervals cover the test pairs and not the training: another ``optim.seed`` moves a fine-tuned mIoU
+by 0.5-2.5 (README, "Quality").
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import quality as q
+
+NOISE_DEG = 10.0
+
+
+def slug(name: str) -> str:
+    """A run-folder-safe form of a variant's name: ``"view spread"`` -> ``view-spread``."""
+    return "".join(c if c.isalnum() else "-" for c in name.lower()).strip("-")
+
+
+def recipe_rows(name: str | None) -> tuple[str, str, str, str, str]:
+    """(clean run, noise run, clean row, clean row at 10 deg, noise row at 10 deg) of the preset (``None``: the
+    benchmark's own names) or of variant ``name``."""
+    if name is None:
+        return "finetune", "finetune-noise10", "finetuned", "finetuned@10", "noise10@10"
+    s = f"variant-{slug(name)}"
+    return s, f"{s}-noise10", s, f"{s}@10", f"{s}-noise10@10"
+
+
+def compare(a, b, num_resamples: int, seed: int) -> dict:
+    """mIoU and depth-L1 differences ``a - b`` of two EvalResults over the same test pairs (paired bootstrap)."""
+    from viewseg.eval.bootstrap import paired_bootstrap
+    from viewseg.labelmaps import get_label_set
+
+    stuff = get_label_set(a.label_set).stuff_ids
+    m = paired_bootstrap(a.per_pair, b.per_pair, lambda s, d: s.compute(stuff).miou, "mIoU", num_resamples, seed=seed)
+    d = paired_bootstrap(a.per_pair, b.per_pair, lambda s, d: d.compute().l1, "depth L1 (m)", num_resamples,
+                         seed=seed)
+    return {"miou": m.to_dict(), "l1": d.to_dict(), "excludes_zero": m.excludes_zero}
+
+
+def _cell(c: dict | None) -> str:
+    if c is None:
+        return ""
+    m, d = c["miou"], c["l1"]
+    return (f"{m['difference']:+.2f} [{m['low']:+.2f}, {m['high']:+.2f}] / {d['difference']:+.3f} "
+            f"[{d['low']:+.3f}, {d['high']:+.3f}]")
+
+
+def markdown(found: list[dict], settings: dict) -> str:
+    """``variants.md``: one line per recipe."""
+    lines = [f"# Fine-tuning variants, quality benchmark seed {settings['seed']}", "",
+             f"{settings['wall_time_min']:.1f} min wall time in this invocation on {settings['machine']}; "
+             f"{settings['num_pairs']} test pairs; {settings['finetune_steps']} fine-tuning steps of "
+             f"{settings['finetune_preset']} from `{settings['pretrain_run']}`; command: `{settings['command']}`", "",
+             "Rows: mIoU / depth L1 (m). Differences a - b: mIoU / depth L1, paired bootstrap 95% intervals over "
+             "the test pairs.", "",
+             "| recipe | overrides | clean-trained | clean-trained @10 | noise-trained @10 | noise - clean @10 | "
+             "excludes 0 | clean-trained - preset's | noise-trained @10 - preset's |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for f in found:
+        rows = " | ".join(f"{r['miou']:.2f} / {r['l1']:.3f}" for r in f["rows"].values())
+        lines.append(f"| {f['recipe']} | {' '.join(f['sets']) or '(the preset)'} | {rows} | "
+                     f"{_cell(f['noise_vs_clean'])} | {'yes' if f['noise_vs_clean']['excludes_zero'] else 'no'} | "
+                     f"{_cell(f['clean_vs_preset'])} | {_cell(f['noise_vs_preset'])} |")
+    return "\n".join(lines) + "\n"
+
+
+def run_variants(out: Path, b, base, preset: str, finetune_preset: str, variants: list[tuple[str, list[str]]],
+                 log, device: str, num_resamples: int, seed: int) -> tuple[list[dict], dict]:
+    """Train and evaluate the preset's pair and each variant's (module docstring); returns the per-recipe results
+    and the run paths."""
+    names = q.run_names(b, base)
+    paths = {k: out / "runs" / v for k, v in names.items()}
+    q.pretrain(out, b, preset, log, paths, device)
+    tag = q.length_tags(b, base)[1]
+    ev = q.Evaluator(out, b, paths, log, device)
+    found, reference = [], None
+    for name, sets in [(None, []), *variants]:
+        clean_run, noise_run, clean, clean10, noise10 = recipe_rows(name)
+        runs = {}
+        for key, run, noise in ((clean_run, clean_run, "0"), (noise_run, noise_run, "10")):
+            runs[key] = paths.get(key, out / "runs" / f"{run}{tag}")
+            q.finetune(out, b, finetune_preset, log, paths["pretrain"], runs[key], noise, sets, device)
+        res = {clean: ev.viewseg(clean, runs[clean_run], stem=clean + tag),
+               clean10: ev.viewseg(clean10, runs[clean_run], NOISE_DEG, stem=clean10 + tag),
+               noise10: ev.viewseg(noise10, runs[noise_run], NOISE_DEG, stem=noise10 + tag)}
+        a, a10, n10 = res.values()
+        entry = {"recipe": name or "preset", "sets": sets,
+                 "runs": {k: str(v.relative_to(out)) for k, v in runs.items()},
+                 "rows": {k: {"miou": v.semantic.miou, "iou_things": v.semantic.iou_things, "l1": v.depth.l1}
+                          for k, v in res.items()},
+                 "noise_vs_clean": compare(n10, a10, num_resamples, seed),
+                 "clean_vs_preset": None, "noise_vs_preset": None}
+        if reference is None:
+            reference = (a, n10)
+        else:
+            entry["clean_vs_preset"] = compare(a, reference[0], num_resamples, seed)
+            entry["noise_vs_preset"] = compare(n10, reference[1], num_resamples, seed)
+        found.append(entry)
+    return found, {"num_pairs": reference[0].num_pairs, "pretrain_run": str(paths["pretrain"].relative_to(out))}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seed", type=int, default=0, help="seed of the benchmark's rooms (default 0)")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="the benchmark's output folder (default outputs/quality/seed<S>, as benchmarks/quality.py)")
+    ap.add_argument("--variant", nargs="+", action="append", default=[], metavar="NAME [KEY=VALUE ...]",
+                    help="a variant of the fine-tuning recipe: its name, then the --set overrides of the "
+                         "fine-tuning preset that make it (e.g. --variant \"view spread\" model.view_spread=true); "
+                         "repeat for several")
+    ap.add_argument("--budget", choices=sorted(q.BUDGETS), default="full", help="the benchmark's sizes (full or "
+                    "smoke, for tests)")
+    ap.add_argument("--preset", default="cpu-quality", help="the benchmark's pre-training preset")
+    ap.add_argument("--finetune-preset", default=None, metavar="PRESET",
+                    help="the fine-tuning preset the variants change (default: the benchmark's, "
+                         "<--preset>-finetune when there is one)")
+    for opt in ("pretrain", "finetune"):
+        ap.add_argument(f"--{opt}-steps", type=int, default=None, metavar="N",
+                        help=f"as benchmarks/quality.py --{opt}-steps (default: the budget's); other counts use "
+                             f"and make the benchmark's runs and rows of those counts")
+    ap.add_argument("--device", default="auto", help="auto (CUDA when there is one), cpu, cuda or cuda:N")
+    ap.add_argument("--resamples", type=int, default=2000, help="bootstrap resamples per interval")
+    args = ap.parse_args(argv)
+    from viewseg.core.config import ConfigError, apply_overrides
+    from viewseg.model.runtime import DEVICE_NAMES, is_device_name
+    from viewseg.train.config import preset
+
+    if not args.variant:
+        ap.error("give at least one --variant NAME KEY=VALUE ...")
+    if not is_device_name(args.device):
+        ap.error(f"--device must be {DEVICE_NAMES}, got {args.device!r}")
+    args.finetune_preset = args.finetune_preset or q.default_finetune_preset(args.preset)
+    variants, slugs = [], set()
+    for name, *sets in args.variant:
+        if not sets or not slug(name) or slug(name) in slugs:
+            ap.error(f"--variant {name!r}: needs a name of its own (letters or digits) and at least one "
+                     f"KEY=VALUE override")
+        try:
+            apply_overrides(preset(args.finetune_preset), sets)  # ConfigError naming a bad key or value
+        except ConfigError as e:
+            ap.error(f"--variant {name!r}: {e}")
+        slugs.add(slug(name))
+        variants.append((name, sets))
+    base = b = q.BUDGETS[args.budget]
+    for opt in ("pretrain", "finetune"):
+        steps = getattr(args, f"{opt}_steps")
+        if steps is not None:
+            if steps < 1:
+                ap.error(f"--{opt}-steps must be >= 1, got {steps}")
+            b = replace(b, **{f"{opt}_steps": steps})
+    out = args.out or Path("outputs") / "quality" / f"seed{args.seed}"
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    log = lambda m: print(f"[variants {time.perf_counter() - t0:7.0f} s] {m}", flush=True)  # noqa: E731
+    q.prepare_data(out, args.seed, b, log)
+    found, extra = run_variants(out, b, base, args.preset, args.finetune_preset, variants, log, args.device,
+                                args.resamples, args.seed)
+    settings = {"seed": args.seed, "budget": args.budget, **asdict(b), "preset": args.preset,
+                "finetune_preset": args.finetune_preset, **extra, "noise_deg": NOISE_DEG,
+                "wall_time_min": (time.perf_counter() - t0) / 60,
+                "machine": f"{os.uname().nodename} ({os.cpu_count()} cores)",
+                "command": " ".join(["python benchmarks/finetune_variants.py",
+                                     *(argv if argv is not None else sys.argv[1:])])}
+    from viewseg.core.io import write_json, write_text
+
+    tag = q.length_tags(b, base)[1]
+    write_json(out / f"variants{tag}.json", {"settings": settings, "recipes": found})
+    text = markdown(found, settings)
+    write_text(out / f"variants{tag}.md", text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
