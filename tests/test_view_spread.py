@@ -1,5 +1,6 @@
 """model.view_spread: the source views' disagreement where they meet, added to the implicit function's state."""
 
+import sys
 from pathlib import Path
 
 import pytest
@@ -92,3 +93,23 @@ def test_spread_settings_are_validated():
     with pytest.raises(ValueError, match="view_spread"):
         ResnetFC(d_in=7, d_latent=6, hidden=8, num_classes=5, trunk_blocks=3, combine_layer=2, n_head_blocks=1,
                  released_quirk=True, view_spread=True)
+
+
+def test_train_bench_settings_take_overrides(monkeypatch):
+    """benchmarks/train_bench.py --settings PRESET+KEY=VALUE,...: the preset with those overrides (its way of timing
+    an option such as view_spread beside the plain preset)."""
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[1] / "benchmarks"
+    spec = importlib.util.spec_from_file_location("train_bench_settings", root / "train_bench.py")
+    bench = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, bench)  # its dataclasses look their module up
+    spec.loader.exec_module(bench)
+    plain = bench.setting("cpu-quality", 256)
+    changed = bench.setting("cpu-quality+model.view_spread=true,data.rays_per_image=64", 256)
+    assert not plain.model.view_spread and changed.model.view_spread and changed.data.rays_per_image == 64
+    assert changed.model.n_coarse == plain.model.n_coarse == 24
+    from viewseg.core.config import ConfigError
+
+    with pytest.raises(ConfigError, match="nope"):
+        bench.setting("cpu-quality+model.nope=1", 256)
