@@ -127,9 +127,10 @@ class ModelConfig:
     start) of how much the views' states disagree there: per channel, the mean absolute deviation over views from
     their mean (IBRNet's variance cue, in a form whose gradient stays finite when the views agree). The mean alone
     cannot tell a point every view sees alike from one where they contradict each other, as they do off the
-    surfaces and when source cameras are perturbed, so without it noise-aware training has nothing to learn to
-    hedge from. A checkpoint without it (``--init-from``) loads with ``lin_spread`` at zero, computing what the
-    checkpoint did. Not in the paper: the paper preset keeps it off."""
+    surfaces and when source cameras are perturbed, so noise-aware training may have nothing to learn to hedge
+    from; whether this changes that is what ``benchmarks/finetune_variants.py`` measures (not yet at full size;
+    about 22% more time per training step, README). A checkpoint without it (``--init-from``) loads with
+    ``lin_spread`` at zero, computing what the checkpoint did. Not in the paper: every preset keeps it off."""
 
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
