@@ -12,13 +12,15 @@ fine-tuning preset; the model must still load the pre-trained run, as a layer th
 ``model.view_spread`` does), it fine-tunes twice from the pre-trained run, with exact and with 10-deg noisy
 source cameras (``runs/variant-<slug>``, ``runs/variant-<slug>-noise10``). It evaluates the clean-trained model
 without noise and both models at 10 deg, on the benchmark's test pairs with its noise draws (``eval/``, the
-benchmark's own rows reused). Every step resumes.
+benchmark's own rows reused). Every step resumes. ``--train-seeds K`` repeats every fine-tuning with
+``optim.seed`` 1 .. K-1 (the preset's as the benchmark's ``--train-seeds``, whose runs and rows are reused).
 
 Output: ``variants.md`` and ``variants.json``. Per recipe: the three rows (mIoU, depth L1), noise- vs
-clean-trained at 10 deg (finding 2 for that recipe, paired bootstrap 95% interval over the test pairs), and each
-variant's two models against the preset's (clean-trained without noise, noise-trained at 10 deg). As in the
-benchmark, the intervals cover the test pairs and not the training: another ``optim.seed`` moves a fine-tuned mIoU
-by 0.5-2.5 (README, "Quality").
+clean-trained at 10 deg (finding 2 for that recipe, a bootstrap 95% interval over the test pairs), and each
+variant's two models against the preset's (clean-trained without noise, noise-trained at 10 deg). With one
+training seed, as in the benchmark, the intervals cover the test pairs and not the training, and another
+``optim.seed`` moves a fine-tuned mIoU by 0.5-2.5 (README, "Quality"); with K seeds each row is the runs' mean and
+the intervals draw the runs too (:func:`viewseg.eval.bootstrap.run_bootstrap`).
 """
 
 from __future__ import annotations
@@ -49,15 +51,17 @@ def recipe_rows(name: str | None) -> tuple[str, str, str, str, str]:
     return s, f"{s}-noise10", s, f"{s}@10", f"{s}-noise10@10"
 
 
-def compare(a, b, num_resamples: int, seed: int) -> dict:
-    """mIoU and depth-L1 differences ``a - b`` of two EvalResults over the same test pairs (paired bootstrap)."""
-    from viewseg.eval.bootstrap import paired_bootstrap
+def compare(a_runs: list, b_runs: list, num_resamples: int, seed: int) -> dict:
+    """mIoU and depth-L1 differences ``a - b`` of two rows' EvalResults, one per training run, over the same test
+    pairs: the runs' means, with intervals drawn over the runs and the pairs
+    (:func:`viewseg.eval.bootstrap.run_bootstrap`; with one run each, the paired bootstrap over the pairs)."""
+    from viewseg.eval.bootstrap import run_bootstrap
     from viewseg.labelmaps import get_label_set
 
-    stuff = get_label_set(a.label_set).stuff_ids
-    m = paired_bootstrap(a.per_pair, b.per_pair, lambda s, d: s.compute(stuff).miou, "mIoU", num_resamples, seed=seed)
-    d = paired_bootstrap(a.per_pair, b.per_pair, lambda s, d: d.compute().l1, "depth L1 (m)", num_resamples,
-                         seed=seed)
+    stuff = get_label_set(a_runs[0].label_set).stuff_ids
+    a, b = [r.per_pair for r in a_runs], [r.per_pair for r in b_runs]
+    m = run_bootstrap(a, b, lambda s, d: s.compute(stuff).miou, "mIoU", num_resamples, seed=seed)
+    d = run_bootstrap(a, b, lambda s, d: d.compute().l1, "depth L1 (m)", num_resamples, seed=seed)
     return {"miou": m.to_dict(), "l1": d.to_dict(), "excludes_zero": m.excludes_zero}
 
 
@@ -71,12 +75,14 @@ def _cell(c: dict | None) -> str:
 
 def markdown(found: list[dict], settings: dict) -> str:
     """``variants.md``: one line per recipe."""
+    seeds = settings["train_seeds"]
     lines = [f"# Fine-tuning variants, quality benchmark seed {settings['seed']}", "",
              f"{settings['wall_time_min']:.1f} min wall time in this invocation on {settings['machine']}; "
              f"{settings['num_pairs']} test pairs; {settings['finetune_steps']} fine-tuning steps of "
              f"{settings['finetune_preset']} from `{settings['pretrain_run']}`; command: `{settings['command']}`", "",
-             "Rows: mIoU / depth L1 (m). Differences a - b: mIoU / depth L1, paired bootstrap 95% intervals over "
-             "the test pairs.", "",
+             "Rows: mIoU / depth L1 (m)" + (f", means of {seeds} training runs (optim.seed 0 .. {seeds - 1})"
+                                            if seeds > 1 else "") + ". Differences a - b: mIoU / depth L1, "
+             "bootstrap 95% intervals over the test pairs" + (" and the runs" if seeds > 1 else "") + ".", "",
              "| recipe | overrides | clean-trained | clean-trained @10 | noise-trained @10 | noise - clean @10 | "
              "excludes 0 | clean-trained - preset's | noise-trained @10 - preset's |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -89,10 +95,11 @@ def markdown(found: list[dict], settings: dict) -> str:
 
 
 def run_variants(out: Path, b, base, preset: str, finetune_preset: str, variants: list[tuple[str, list[str]]],
-                 log, device: str, num_resamples: int, seed: int) -> tuple[list[dict], dict]:
-    """Train and evaluate the preset's pair and each variant's (module docstring); returns the per-recipe results
-    and the run paths."""
-    names = q.run_names(b, base)
+                 log, device: str, num_resamples: int, seed: int, seeds: int = 1) -> tuple[list[dict], dict]:
+    """Train and evaluate the preset's pair and each variant's (module docstring), with ``optim.seed`` 0 .. seeds-1
+    (runs and rows of seed k > 0 suffixed ``-seed<k>``, the preset's as the benchmark's ``--train-seeds``); returns
+    the per-recipe results and what they were made from."""
+    names = q.run_names(b, base, seeds)
     paths = {k: out / "runs" / v for k, v in names.items()}
     q.pretrain(out, b, preset, log, paths, device)
     tag = q.length_tags(b, base)[1]
@@ -100,27 +107,38 @@ def run_variants(out: Path, b, base, preset: str, finetune_preset: str, variants
     found, reference = [], None
     for name, sets in [(None, []), *variants]:
         clean_run, noise_run, clean, clean10, noise10 = recipe_rows(name)
+        res = {clean: [], clean10: [], noise10: []}  # row -> one EvalResult per training seed
         runs = {}
-        for key, run, noise in ((clean_run, clean_run, "0"), (noise_run, noise_run, "10")):
-            runs[key] = paths.get(key, out / "runs" / f"{run}{tag}")
-            q.finetune(out, b, finetune_preset, log, paths["pretrain"], runs[key], noise, sets, device)
-        res = {clean: ev.viewseg(clean, runs[clean_run], stem=clean + tag),
-               clean10: ev.viewseg(clean10, runs[clean_run], NOISE_DEG, stem=clean10 + tag),
-               noise10: ev.viewseg(noise10, runs[noise_run], NOISE_DEG, stem=noise10 + tag)}
-        a, a10, n10 = res.values()
+        for k in range(seeds):
+            for run, noise in ((clean_run, "0"), (noise_run, "10")):
+                key = q.seeded(run, k)
+                runs[key] = paths.get(key, out / "runs" / (f"{run}{tag}" + ("" if k == 0 else f"-seed{k}")))
+                q.finetune(out, b, finetune_preset, log, paths["pretrain"], runs[key], noise,
+                           [*sets, *([f"optim.seed={k}"] if k else [])], device)
+            for row, run, noise_deg in ((clean, clean_run, 0.0), (clean10, clean_run, NOISE_DEG),
+                                        (noise10, noise_run, NOISE_DEG)):
+                # the preset's clean row saves its predictions as the benchmark's does (its figures need them)
+                save = out / "predictions" / f"finetuned{tag}" if (name, row, k) == (None, clean, 0) else None
+                stem = q.seeded(row, k) + tag
+                res[row].append(ev.viewseg(q.seeded(row, k), runs[q.seeded(run, k)], noise_deg, save=save,
+                                           stem=stem))
         entry = {"recipe": name or "preset", "sets": sets,
                  "runs": {k: str(v.relative_to(out)) for k, v in runs.items()},
-                 "rows": {k: {"miou": v.semantic.miou, "iou_things": v.semantic.iou_things, "l1": v.depth.l1}
-                          for k, v in res.items()},
-                 "noise_vs_clean": compare(n10, a10, num_resamples, seed),
+                 "rows": {row: {"miou": sum(r.semantic.miou for r in rs) / seeds,
+                                "iou_things": sum(r.semantic.iou_things for r in rs) / seeds,
+                                "l1": sum(r.depth.l1 for r in rs) / seeds,
+                                "runs_miou": [r.semantic.miou for r in rs], "runs_l1": [r.depth.l1 for r in rs]}
+                          for row, rs in res.items()},
+                 "noise_vs_clean": compare(res[noise10], res[clean10], num_resamples, seed),
                  "clean_vs_preset": None, "noise_vs_preset": None}
         if reference is None:
-            reference = (a, n10)
+            reference = (res[clean], res[noise10])
         else:
-            entry["clean_vs_preset"] = compare(a, reference[0], num_resamples, seed)
-            entry["noise_vs_preset"] = compare(n10, reference[1], num_resamples, seed)
+            entry["clean_vs_preset"] = compare(res[clean], reference[0], num_resamples, seed)
+            entry["noise_vs_preset"] = compare(res[noise10], reference[1], num_resamples, seed)
         found.append(entry)
-    return found, {"num_pairs": reference[0].num_pairs, "pretrain_run": str(paths["pretrain"].relative_to(out))}
+    return found, {"num_pairs": reference[0][0].num_pairs, "train_seeds": seeds,
+                   "pretrain_run": str(paths["pretrain"].relative_to(out))}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -142,6 +160,10 @@ def main(argv: list[str] | None = None) -> int:
         ap.add_argument(f"--{opt}-steps", type=int, default=None, metavar="N",
                         help=f"as benchmarks/quality.py --{opt}-steps (default: the budget's); other counts use "
                              f"and make the benchmark's runs and rows of those counts")
+    ap.add_argument("--train-seeds", type=int, default=1, metavar="K",
+                    help="fine-tune every recipe K times, with optim.seed 0 .. K-1 (the preset's runs and rows of "
+                         "seeds > 0 are the benchmark's --train-seeds ones, reused when there): rows are the runs' "
+                         "means and the intervals cover the runs too. Default 1")
     ap.add_argument("--device", default="auto", help="auto (CUDA when there is one), cpu, cuda or cuda:N")
     ap.add_argument("--resamples", type=int, default=2000, help="bootstrap resamples per interval")
     args = ap.parse_args(argv)
@@ -149,6 +171,8 @@ def main(argv: list[str] | None = None) -> int:
     from viewseg.model.runtime import DEVICE_NAMES, is_device_name
     from viewseg.train.config import preset
 
+    if args.train_seeds < 1:
+        ap.error(f"--train-seeds must be >= 1, got {args.train_seeds}")
     if not args.variant:
         ap.error("give at least one --variant NAME KEY=VALUE ...")
     if not is_device_name(args.device):
@@ -178,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
     log = lambda m: print(f"[variants {time.perf_counter() - t0:7.0f} s] {m}", flush=True)  # noqa: E731
     q.prepare_data(out, args.seed, b, log)
     found, extra = run_variants(out, b, base, args.preset, args.finetune_preset, variants, log, args.device,
-                                args.resamples, args.seed)
+                                args.resamples, args.seed, args.train_seeds)
     settings = {"seed": args.seed, "budget": args.budget, **asdict(b), "preset": args.preset,
                 "finetune_preset": args.finetune_preset, **extra, "noise_deg": NOISE_DEG,
                 "wall_time_min": (time.perf_counter() - t0) / 60,

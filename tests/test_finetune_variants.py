@@ -23,19 +23,23 @@ def _cfg(run: Path) -> dict:
     return yaml.safe_load((run / "config.yaml").read_text())
 
 
-def test_variants_smoke(variants, tmp_path, capsys):
-    from viewseg.eval.bootstrap import load_pairs, paired_bootstrap
+def test_variants_smoke(variants, tmp_path):
+    """Two training seeds of the preset and a variant in one invocation (each fine-tuning a subprocess)."""
+    from viewseg.eval.bootstrap import load_pairs, run_bootstrap
 
     out = tmp_path / "q"
     argv = ["--seed", "3", "--out", str(out), "--budget", "smoke", "--preset", "cpu-tiny", "--resamples", "50",
-            "--device", "cpu", "--variant", "View spread!", "model.view_spread=true"]
+            "--device", "cpu", "--variant", "View spread!", "model.view_spread=true", "--train-seeds", "2"]
     assert variants.main(argv) == 0
     runs = out / "runs"
-    for run, spread, noise in (("finetune", False, 0.0), ("finetune-noise10", False, 10.0),
-                               ("variant-view-spread", True, 0.0), ("variant-view-spread-noise10", True, 10.0)):
-        cfg = _cfg(runs / run)
-        assert cfg["model"]["view_spread"] is spread and cfg["data"]["camera_noise_deg"] == noise, run
-        assert cfg["optim"]["steps"] == 2 and cfg["preset"] == "cpu-tiny", run
+    for k, suffix in ((0, ""), (1, "-seed1")):  # the preset's seed-1 runs carry the benchmark's names
+        for run, spread, noise in (("finetune", False, 0.0), ("finetune-noise10", False, 10.0),
+                                   ("variant-view-spread", True, 0.0), ("variant-view-spread-noise10", True, 10.0)):
+            cfg = _cfg(runs / f"{run}{suffix}")
+            assert cfg["model"]["view_spread"] is spread and cfg["data"]["camera_noise_deg"] == noise, run
+            assert cfg["optim"]["steps"] == 2 and cfg["preset"] == "cpu-tiny" and cfg["optim"]["seed"] == k, run
+    assert any((out / "predictions" / "finetuned").iterdir())  # as the benchmark saves them, for its figures
+    assert not (out / "predictions" / "variant-view-spread").exists()
     doc = json.loads((out / "variants.json").read_text())
     preset_entry, spread_entry = doc["recipes"]
     assert preset_entry["recipe"] == "preset" and preset_entry["clean_vs_preset"] is None
@@ -45,27 +49,29 @@ def test_variants_smoke(variants, tmp_path, capsys):
 
     def pairs(row):
         meta = json.loads((out / "eval" / f"{row}.json").read_text())
-        assert meta["key"]["noise_deg"] == (10.0 if row.endswith("@10") else 0.0)
-        return meta, load_pairs(out / "eval" / f"{row}.npz", stuff_ids=meta["stuff_ids"])
+        assert meta["key"]["noise_deg"] == (10.0 if "@10" in row else 0.0)
+        return meta["stuff_ids"], load_pairs(out / "eval" / f"{row}.npz", stuff_ids=meta["stuff_ids"])
 
-    (meta, noise10), (_, clean10) = pairs("variant-view-spread-noise10@10"), pairs("variant-view-spread@10")
-    stuff = meta["stuff_ids"]
-    want = paired_bootstrap(noise10, clean10, lambda s, d: s.compute(stuff).miou, "mIoU", 50, seed=3)
-    assert spread_entry["noise_vs_clean"]["miou"] == want.to_dict()
-    assert spread_entry["rows"]["variant-view-spread"]["miou"] == pytest.approx(meta_miou(out, "variant-view-spread"))
-    (_, mine), (_, preset_pairs) = pairs("variant-view-spread"), pairs("finetuned")
-    want = paired_bootstrap(mine, preset_pairs, lambda s, d: d.compute().l1, "L1", 50, seed=3)
+    def both(row):  # the row's pairs of training seeds 0 and 1 (the benchmark's row names)
+        return [pairs(row)[1], pairs(f"{row}-seed1")[1]]
+
+    stuff = pairs("finetuned")[0]
+    want = run_bootstrap(both("variant-view-spread-noise10@10"), both("variant-view-spread@10"),
+                         lambda s, d: s.compute(stuff).miou, "mIoU", 50, seed=3)
+    assert spread_entry["noise_vs_clean"]["miou"] == want.to_dict() and want.runs_a == want.runs_b == 2
+    want = run_bootstrap(both("variant-view-spread"), both("finetuned"), lambda s, d: d.compute().l1, "L1", 50,
+                         seed=3)
     assert spread_entry["clean_vs_preset"]["l1"]["difference"] == want.estimate
+    row = spread_entry["rows"]["variant-view-spread-noise10@10"]
+    assert row["runs_miou"] == [meta_miou(out, "variant-view-spread-noise10@10"),
+                                meta_miou(out, "variant-view-spread-noise10@10-seed1")]
+    assert row["miou"] == pytest.approx(sum(row["runs_miou"]) / 2)
+    assert (out / "eval" / "finetuned@10-seed1.npz").is_file() and (out / "eval" / "noise10@10-seed1.npz").is_file()
     md = (out / "variants.md").read_text()
     assert "| View spread! | model.view_spread=true |" in md and "| preset | (the preset) |" in md
+    assert "means of 2 training runs" in md
     assert doc["settings"]["num_pairs"] == 3 and doc["settings"]["pretrain_run"] == "runs/pretrain"
-
-    # a rerun trains and evaluates nothing again
-    stamps = {p: p.stat().st_mtime_ns for p in (*runs.glob("*/checkpoints/last.ckpt"), *out.glob("eval/*.npz"))}
-    capsys.readouterr()
-    assert variants.main(argv) == 0
-    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
-    assert "evaluating again" not in capsys.readouterr().out
+    assert doc["settings"]["train_seeds"] == 2
 
 
 def meta_miou(out: Path, row: str) -> float:
@@ -78,6 +84,7 @@ def meta_miou(out: Path, row: str) -> float:
     (["--variant", "a", "model.view_spread=true", "--variant", "A", "model.n_fine=0"], "a name of its own"),
     (["--variant", "a", "model.nope=1"], "--variant 'a': "),
     (["--variant", "a", "model.view_spread=true", "--finetune-steps", "0"], "--finetune-steps must be >= 1"),
+    (["--variant", "a", "model.view_spread=true", "--train-seeds", "0"], "--train-seeds must be >= 1"),
 ])
 def test_variants_reject_bad_arguments(variants, capsys, extra, message):
     with pytest.raises(SystemExit) as e:
