@@ -18,8 +18,8 @@ benchmark's own rows reused). Every step resumes. ``--train-seeds K`` repeats ev
 Output: ``variants.md`` and ``variants.json``. Per recipe: the three rows (mIoU, depth L1), noise- vs
 clean-trained at 10 deg (finding 2 for that recipe, a bootstrap 95% interval over the test pairs), and each
 variant's two models against the preset's (clean-trained without noise, noise-trained at 10 deg). With one
-training seed, as in the benchmark, the intervals cover the test pairs and not the training, and another
-``optim.seed`` moves a fine-tuned mIoU by 0.5-2.5 (README, "Quality"); with K seeds each row is the runs' mean and
+training seed, as in the benchmark, the intervals cover the test pairs and not the training, while three
+``optim.seed`` runs of one recipe spanned 0.49 and 2.47 mIoU on the benchmark's two room seeds (README, "Quality"); with K seeds each row is the runs' mean and
 the intervals draw the runs too (:func:`viewseg.eval.bootstrap.run_bootstrap`).
 """
 
