@@ -29,7 +29,7 @@ import argparse
 import os
 import sys
 import time
-from dataclasses import asdict, replace
+from dataclasses import asdict
 from pathlib import Path
 
 import quality as q
@@ -112,7 +112,7 @@ def run_variants(out: Path, b, base, preset: str, finetune_preset: str, variants
         for k in range(seeds):
             for run, noise in ((clean_run, "0"), (noise_run, "10")):
                 key = q.seeded(run, k)
-                runs[key] = paths.get(key, out / "runs" / (f"{run}{tag}" + ("" if k == 0 else f"-seed{k}")))
+                runs[key] = out / "runs" / q.finetune_name(run, tag, k)  # the preset's: the benchmark's names
                 q.finetune(out, b, finetune_preset, log, paths["pretrain"], runs[key], noise,
                            [*sets, *([f"optim.seed={k}"] if k else [])], device)
             for row, run, noise_deg in ((clean, clean_run, 0.0), (clean10, clean_run, NOISE_DEG),
@@ -189,13 +189,8 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"--variant {name!r}: {e}")
         slugs.add(slug(name))
         variants.append((name, sets))
-    base = b = q.BUDGETS[args.budget]
-    for opt in ("pretrain", "finetune"):
-        steps = getattr(args, f"{opt}_steps")
-        if steps is not None:
-            if steps < 1:
-                ap.error(f"--{opt}-steps must be >= 1, got {steps}")
-            b = replace(b, **{f"{opt}_steps": steps})
+    base = q.BUDGETS[args.budget]
+    b = q.with_steps(ap, args, base, ("pretrain", "finetune"))
     out = args.out or Path("outputs") / "quality" / f"seed{args.seed}"
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()

@@ -240,8 +240,14 @@ def run_names(b: Budget, base: Budget, seeds: int = 1) -> dict[str, str]:
     names = {"seg2d": "seg2d", "pretrain": f"pretrain{p}"}
     for k in range(seeds):
         for run in ("finetune", "finetune-noise10"):
-            names[seeded(run, k)] = f"{run}{f}" + ("" if k == 0 else f"-seed{k}")
+            names[seeded(run, k)] = finetune_name(run, f, k)
     return names
+
+
+def finetune_name(run: str, tag: str, k: int) -> str:
+    """The folder name of fine-tuning ``run`` (``finetune``, ``variant-x-noise10``, ...) with fine-tuning length
+    tag ``tag`` (:func:`length_tags`) and training seed ``k``: ``<run><tag>``, then ``-seed<k>`` for k > 0."""
+    return f"{run}{tag}" + ("" if k == 0 else f"-seed{k}")
 
 
 def seeded(name: str, k: int) -> str:
@@ -565,6 +571,18 @@ def write_outputs(out: Path, results: dict, found: list[dict], settings: dict, b
     plot_study(study, out / f"robustness{tag}.png")
 
 
+def with_steps(ap: argparse.ArgumentParser, args, b: Budget, opts: tuple[str, ...]) -> Budget:
+    """``b`` with each ``--<opt>-steps`` given on the command line as its ``<opt>_steps``; ``ap.error`` for a
+    count below 1."""
+    for opt in opts:
+        steps = getattr(args, f"{opt}_steps")
+        if steps is not None:
+            if steps < 1:
+                ap.error(f"--{opt}-steps must be >= 1, got {steps}")
+            b = replace(b, **{f"{opt}_steps": steps})
+    return b
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seed", type=int, default=0, help="seed of the generated rooms (any integer; default 0)")
@@ -623,12 +641,7 @@ def main(argv: list[str] | None = None) -> int:
 
     if not is_device_name(args.device):
         ap.error(f"--device must be {DEVICE_NAMES}, got {args.device!r}")
-    for opt in ("ablation", "pretrain", "finetune"):  # --<opt>-steps overrides the budget's <opt>_steps
-        steps = getattr(args, f"{opt}_steps")
-        if steps is not None:
-            if steps < 1:
-                ap.error(f"--{opt}-steps must be >= 1, got {steps}")
-            b = replace(b, **{f"{opt}_steps": steps})
+    b = with_steps(ap, args, b, ("ablation", "pretrain", "finetune"))
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     log = lambda m: print(f"[quality {time.perf_counter() - t0:7.0f} s] {m}", flush=True)  # noqa: E731
