@@ -282,18 +282,18 @@ def load_for_finetune(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[s
     own = model.state_dict()
     old_k = int(ckpt.config.get("model", {}).get("num_classes", -1))
     new_k = int(getattr(getattr(model, "cfg", None), "num_classes", -1))
-    gates = sorted(k for k in set(own) - set(ckpt.model) if set(k.split(".")[-2:-1]) & set(ZERO_START))
-    missing = sorted(set(own) - set(ckpt.model) - set(gates))
+    zero_started = sorted(k for k in set(own) - set(ckpt.model) if set(k.split(".")[-2:-1]) & set(ZERO_START))
+    missing = sorted(set(own) - set(ckpt.model) - set(zero_started))
     unexpected = sorted(set(ckpt.model) - set(own))
     if missing or unexpected:
         raise CheckpointError(f"{ckpt.path}: does not fit the model: missing {missing[:8]}, "
                               f"unexpected {unexpected[:8]} (different backbone or architecture settings?)")
     reinit, load = [], {}
-    if gates:
-        log(f"init-from {ckpt.path}: it has no {' or '.join(sorted({k.split('.')[-2] for k in gates}))}; "
-            f"{', '.join(gates)} start at zero (computing what the checkpoint did)")
+    if zero_started:
+        log(f"init-from {ckpt.path}: it has no {' or '.join(sorted({k.split('.')[-2] for k in zero_started}))}; "
+            f"{', '.join(zero_started)} start at zero (computing what the checkpoint did)")
     for name, mine in own.items():
-        if name in gates:
+        if name in zero_started:
             load[name] = torch.zeros_like(mine)
             continue
         theirs = ckpt.model[name]
@@ -311,7 +311,7 @@ def load_for_finetune(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[s
     if reinit:
         log(f"init-from {ckpt.path}: {old_k} -> {new_k} classes; re-initialised the semantic head layer(s) "
             f"{', '.join(reinit)}; every other parameter loaded")
-    return reinit + gates
+    return reinit + zero_started
 
 
 def load_encoder_from(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[str], None] = print) -> int:
