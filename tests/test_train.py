@@ -358,6 +358,28 @@ def test_resume_names_the_settings_that_changed():
         == ["model.a 1 -> 3", "model.new 0 -> 4", "model.gone 2 -> <absent>"]
 
 
+def test_resume_compares_a_field_the_checkpoint_predates_with_its_default(resumed_runs, tiny_dataset_dir, tmp_path):
+    # a run from before data.camera_noise_fraction existed perturbed every step (the field's default, 1.0); resumed
+    # with a quarter, the log must say so rather than skip the field the checkpoint lacks
+    run = tmp_path / "old"
+    shutil.copytree(resumed_runs[1], run)
+    last = run / "checkpoints" / "last.ckpt"
+    old = load_checkpoint(last)
+    config = json.loads(json.dumps(old.config))
+    del config["data"]["camera_noise_fraction"], config["optim"]["warmup_steps"]
+    save_checkpoint(last, model_state=old.model, optimizer_state=old.optimizer, step=old.step, config=config,
+                    sampler_state=old.sampler, rng_states=[old.rng[r] for r in sorted(old.rng)],
+                    scaler_state=old.scaler)
+    cfg = preset("cpu-tiny")
+    cfg.data.root, cfg.out_dir, cfg.optim.steps, cfg.cpu_threads = str(tiny_dataset_dir), str(run), old.step, 1
+    cfg.optim.preview_every, cfg.data.camera_noise_deg, cfg.data.camera_noise_fraction = 0, 10.0, 0.25
+    logs: list[str] = []
+    train(cfg, resume=True, progress=False, log=logs.append)
+    changed = [m for m in logs if m.startswith("resume: settings differ")]
+    assert len(changed) == 1 and "data.camera_noise_fraction 1.0 -> 0.25" in changed[0], logs
+    assert "warmup_steps" not in changed[0]  # absent, and run with its default: nothing changed
+
+
 def test_resume_refuses_other_model_settings(resumed_runs, tiny_dataset_dir, capsys):
     split = resumed_runs[1]
     before = (split / "checkpoints" / "last.ckpt").stat().st_mtime_ns

@@ -328,6 +328,12 @@ def _changed_settings(saved: dict, now: dict, sections=("data", "optim"), absent
     return out
 
 
+def _field_defaults(cfg: TrainConfig, sections: tuple[str, ...]) -> dict:
+    """{section: {field: default}} of ``cfg``'s config sections, for :func:`_changed_settings`: what a checkpoint
+    from before a field existed was trained with (a field added later defaults to the behaviour before it)."""
+    return {s: dataclasses.asdict(type(getattr(cfg, s))()) for s in sections}
+
+
 def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_from, progress: bool,
            log: Callable[[str], None]) -> TrainResult:
     from tqdm import tqdm
@@ -347,8 +353,7 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
         raise RunFolderError(f"{last_path}: is a {state.config.get('method', 'viewseg')!r} run, not {cfg.method!r}")
     cfg_dict = dataclasses.asdict(cfg)
     model_diff = [] if state is None else _changed_settings(
-        state.config, cfg_dict, ("model",), absent_differs=True,
-        defaults={"model": dataclasses.asdict(type(cfg.model)())})  # a checkpoint from before a model field
+        state.config, cfg_dict, ("model",), absent_differs=True, defaults=_field_defaults(cfg, ("model",)))
     if model_diff:
         raise RunFolderError(f"{last_path}: was trained with other model settings ({', '.join(model_diff)}); "
                              f"resume with the same ones, or start a new run with --init-from")
@@ -379,7 +384,7 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
             rng = rng or state.rng[0]
         ckpt_io.restore_rng(*rng)
         log(f"resumed {last_path} at step {step}" + (f" (--init-from {init_from} ignored)" if init_from else ""))
-        changed = _changed_settings(state.config, cfg_dict)
+        changed = _changed_settings(state.config, cfg_dict, defaults=_field_defaults(cfg, ("data", "optim")))
         if changed:
             spans = o.lr_schedule == "cosine" and any(c.startswith("optim.steps ") for c in changed)
             log("resume: settings differ from the checkpoint's (" + ", ".join(changed) + "); the steps from here on "
