@@ -14,7 +14,7 @@ BACKBONES = ("resnet18", "resnet34", "resnet50", "deeplab-r50")
 
 #: ``ModelConfig.density_activation`` values.
 DENSITY_ACTIVATIONS = ("relu", "softplus")
-SKIP_POOLS = ("mean", "learned")
+SKIP_POOLS = ("mean", "learned", "contrast")
 
 
 def weights_problem(backbone: str, weights: str | None) -> str | None:
@@ -119,8 +119,13 @@ class ModelConfig:
     """How the semantic skip combines the source views' 2D logits at a point: ``mean`` (every view alike, also a
     view the point projects outside of or that sees another surface in front of it) or ``learned``: a softmax over
     the views of a linear score (``skip_gate``, hidden -> 1) of each view's own hidden state at the views'
-    combination, so the field can learn which views see the point. The gate starts at zero (the mean), and a
-    checkpoint without it (``--init-from`` a ``mean`` run) loads with the gate at that start."""
+    combination, so the field can learn which views see the point. ``contrast``: ``learned``, and each view's score
+    also gets a linear map (``skip_contrast``, hidden -> 1) of how its state differs from the views' mean there
+    (per channel the absolute deviation), so that a view out of line with the others, as a perturbed source camera
+    is, can be told from one that agrees; whether that helps noise-aware training is what
+    ``benchmarks/finetune_variants.py`` measures (not yet at full size). The gates start at zero (the mean), and a
+    checkpoint without them (``--init-from`` a ``mean`` or ``learned`` run) loads with the missing ones at that
+    start."""
 
     view_spread: bool = False
     """Add to the state where the source views meet a linear map (``lin_spread``, hidden -> hidden, zero at the

@@ -11,6 +11,7 @@ Per source view j, for every point x (paper Sec. 3.2, supplementary):
     logits     = sem_out(relu(sem_head(h)))                              n_head_blocks blocks
     (semantic_skip) logits += mean_j lin_sem(phi_j(x))                    a 2D classifier on each view's feature
     (pool learned)  logits += sum_j softmax_j(skip_gate(h_j)) lin_sem(phi_j(x))    h_j: view j's state at the mean
+    (pool contrast) the same, scores skip_gate(h_j) + skip_contrast(|h_j - mean_j h_j|)    view j against the others
 
 Residual block: ``x + fc_1(relu(fc_0(relu(x))))`` with fc_1 zero-initialised (so each block starts as identity).
 
@@ -104,10 +105,10 @@ class ResnetFC(nn.Module):
             self.lin_sem = nn.Linear(d_latent, num_classes)
             nn.init.zeros_(self.lin_sem.weight)
             nn.init.zeros_(self.lin_sem.bias)
-        if semantic_skip_pool not in ("mean", "learned"):
-            raise ValueError(f"semantic_skip_pool must be mean or learned, got {semantic_skip_pool!r}")
-        if semantic_skip_pool == "learned" and not semantic_skip:
-            raise ValueError("semantic_skip_pool='learned' needs semantic_skip")
+        if semantic_skip_pool not in ("mean", "learned", "contrast"):
+            raise ValueError(f"semantic_skip_pool must be mean, learned or contrast, got {semantic_skip_pool!r}")
+        if semantic_skip_pool != "mean" and not semantic_skip:
+            raise ValueError(f"semantic_skip_pool={semantic_skip_pool!r} needs semantic_skip")
         if view_spread and released_quirk:
             raise ValueError("view_spread is not part of the released model: it needs released_quirk=False")
         self.lin_spread = None
@@ -115,11 +116,15 @@ class ResnetFC(nn.Module):
             self.lin_spread = nn.Linear(hidden, hidden)
             nn.init.zeros_(self.lin_spread.weight)
             nn.init.zeros_(self.lin_spread.bias)
-        self.skip_gate = None
-        if semantic_skip_pool == "learned":  # zero: equal weights, i.e. the mean, until it learns
+        self.skip_gate = self.skip_contrast = None
+        if semantic_skip_pool != "mean":  # zero: equal weights, i.e. the mean, until it learns
             self.skip_gate = nn.Linear(hidden, 1)
             nn.init.zeros_(self.skip_gate.weight)
             nn.init.zeros_(self.skip_gate.bias)
+        if semantic_skip_pool == "contrast":  # zero: the learned pool's scores
+            self.skip_contrast = nn.Linear(hidden, 1)
+            nn.init.zeros_(self.skip_contrast.weight)
+            nn.init.zeros_(self.skip_contrast.bias)
 
     @property
     def skip_dim(self) -> int:
@@ -154,27 +159,38 @@ class ResnetFC(nn.Module):
             terms.append(self.lin_sem(z))
         return torch.cat(terms, dim=-1)
 
-    def _pool_skip(self, skip: torch.Tensor | None, h_views: torch.Tensor) -> torch.Tensor | None:
+    def _meet(self, skip: torch.Tensor | None, h_views: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor]:
+        """Where the views meet: per-view states ``h_views`` (B, V, N, hidden) and skip logits (B, V, N, K) -> the
+        combined state (B, N, hidden) (:meth:`_combine`) and the pooled skip (B, N, K) (:meth:`_pool_skip`)."""
+        mean = h_views.mean(dim=1)  # (B, N, hidden)
+        dev = None
+        if self.lin_spread is not None or (skip is not None and self.skip_contrast is not None):
+            dev = (h_views - mean[:, None]).abs()  # (B, V, N, hidden): each view against the mean; 0 at V = 1
+        return self._pool_skip(skip, h_views, dev), self._combine(mean, dev)
+
+    def _pool_skip(self, skip: torch.Tensor | None, h_views: torch.Tensor,
+                   dev: torch.Tensor | None) -> torch.Tensor | None:
         """(B, V, N, K) per-view skip logits -> (B, N, K): their mean, or with ``skip_gate`` their softmax-weighted
-        sum, each view's weight scored from its own state ``h_views`` (B, V, N, hidden) where the views meet."""
+        sum, each view's weight scored from its own state ``h_views`` (B, V, N, hidden) where the views meet, plus
+        with ``skip_contrast`` from its absolute deviation ``dev`` (B, V, N, hidden) from the views' mean."""
         if skip is None:
             return None
         if self.skip_gate is None:
             return skip.mean(dim=1)
         scores = self.skip_gate(h_views)  # (B, V, N, 1)
+        if self.skip_contrast is not None:
+            scores = scores + self.skip_contrast(dev)  # (B, V, N, 1)
         if scores.dtype in (torch.float16, torch.bfloat16):
             scores = scores.float()  # the softmax in float32 under autocast
         weights = torch.softmax(scores, dim=1).to(skip.dtype)  # (B, V, N, 1)
         return (weights * skip).sum(dim=1)
 
-    def _combine(self, h_views: torch.Tensor) -> torch.Tensor:
-        """(B, V, N, hidden) per-view states -> (B, N, hidden): their mean, plus with ``lin_spread`` a linear map of
-        their mean absolute deviation from it."""
-        h = h_views.mean(dim=1)  # (B, N, hidden)
+    def _combine(self, mean: torch.Tensor, dev: torch.Tensor | None) -> torch.Tensor:
+        """The views' mean state (B, N, hidden), plus with ``lin_spread`` a linear map of the mean over views of
+        their absolute deviations ``dev`` (B, V, N, hidden) from it."""
         if self.lin_spread is None:
-            return h
-        spread = (h_views - h[:, None]).abs().mean(dim=1)  # (B, N, hidden); 0 where the views agree (or V = 1)
-        return h + self.lin_spread(spread)
+            return mean
+        return mean + self.lin_spread(dev.mean(dim=1))  # spread (B, N, hidden): 0 where the views agree (or V = 1)
 
     def forward(self, x: torch.Tensor, z_terms: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """
@@ -196,14 +212,12 @@ class ResnetFC(nn.Module):
             terms = z_terms.split(self.hidden, dim=-1)  # combine_layer x (B, V, N, hidden); one backward copy
             for i, block in enumerate(self.trunk):
                 if i == self.combine_layer:
-                    skip = self._pool_skip(skip, h)
-                    h = self._combine(h)  # (B, N, hidden)
+                    skip, h = self._meet(skip, h)  # (B, N, K), (B, N, hidden)
                 if i < self.combine_layer:
                     h = h + terms[i]
                 h = block(h)
             if self.combine_layer == len(self.trunk):
-                skip = self._pool_skip(skip, h)
-                h = self._combine(h)  # (B, N, hidden)
+                skip, h = self._meet(skip, h)  # (B, N, K), (B, N, hidden)
             rgb_h, sem_h = h, h
             for block in self.rgb_head:
                 rgb_h = block(rgb_h)
