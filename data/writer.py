@@ -46,7 +46,9 @@ class SceneWriter:
         Raises:
             DatasetError: naming the folder, when it holds something else: files but no manifest.json, an
                 unreadable manifest, a render with other settings, or one made from other content of the scene
-                folder (``settings["source"]``), or a partial render that recorded no content digest.
+                folder (``settings["source"]``), or a partial render that recorded no content digest. A render
+                whose recorded digest equals ``inputs`` may name another ``source`` path: the scene folder (with
+                the output folder, e.g. a copied benchmark folder) was moved or copied.
         """
         if self.out.exists() and not self.out.is_dir():
             raise DatasetError(f"{self.out}: exists and is not a folder; choose another --out")
@@ -63,8 +65,12 @@ class SceneWriter:
         if not isinstance(old, dict):
             raise DatasetError(f"{manifest}: unreadable manifest (not a JSON object); delete the folder to render "
                                f"again")
-        if old.get("settings") != settings:
-            diff = ", ".join(k for k in settings if (old.get("settings") or {}).get(k) != settings[k])
+        old_settings = old.get("settings")
+        if isinstance(old_settings, dict) and inputs is not None and old.get("inputs") == inputs:
+            # the same scene content (its digest) at another path: a moved or copied scene folder, the same render
+            old_settings = {**old_settings, "source": settings.get("source")}
+        if old_settings != settings:
+            diff = ", ".join(k for k in settings if (old_settings or {}).get(k) != settings[k])
             raise DatasetError(f"{self.out}: holds a render with other settings; use another --out or delete the "
                                f"folder (differences in: {diff})")
         state = old.get("state")

@@ -2,6 +2,7 @@
 
 import hashlib
 import json
+import shutil
 
 import numpy as np
 import killpoints
@@ -13,7 +14,7 @@ from viewseg.render.cli import main as render_main
 from viewseg.data.writer import DatasetError
 from viewseg.render.dataset import RenderConfig, render_scene
 from viewseg.scenes.errors import SceneFormatError
-from viewseg.scenes.replica_io import read_semantic_info
+from viewseg.scenes.replica_io import SEMANTIC_INFO_JSON, read_semantic_info
 from viewseg.core.camera import Intrinsics, c2w_gl_to_opencv
 from viewseg.trajectories.circle import CircleConfig
 from viewseg.data.layout import pairs_from_json
@@ -119,6 +120,24 @@ def test_other_settings_in_the_same_folder_are_refused(tiny_scene_dir, rendered)
     out, cfg, _ = rendered
     with pytest.raises(DatasetError, match="other settings"):
         render_scene(tiny_scene_dir, out, RenderConfig(label_set="nyu40", **SMALL), progress=False)
+
+
+def test_a_moved_scene_folder_with_the_same_content_is_the_same_render(tiny_scene_dir, rendered, tmp_path):
+    """The manifest records the scene folder's path and a digest of its files: the same files at another path
+    (a moved or copied scene, e.g. a copied benchmark folder) resume the render as complete; other settings, or
+    other content at the new path, are still refused."""
+    out, cfg, _ = rendered
+    moved = tmp_path / "elsewhere" / tiny_scene_dir.name
+    shutil.copytree(tiny_scene_dir, moved)
+    before = tree_hashes(out)
+    assert render_scene(moved, out, cfg, progress=False).rendered == 0
+    assert tree_hashes(out) == before
+    with pytest.raises(DatasetError, match="other settings"):
+        render_scene(moved, out, RenderConfig(label_set="nyu40", **SMALL), progress=False)
+    info = moved / SEMANTIC_INFO_JSON  # a file the render reads (RENDER_INPUTS), still valid JSON
+    info.write_bytes(info.read_bytes() + b"\n")
+    with pytest.raises(DatasetError, match="other settings"):  # another path and content: not this render
+        render_scene(moved, out, cfg, progress=False)
 
 
 def test_bad_input_leaves_nothing_behind(tiny_scene_dir, tmp_path):
