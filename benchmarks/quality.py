@@ -337,13 +337,16 @@ class Evaluator:
     def key(self, run: Path, **options) -> dict:
         """What an evaluation row depends on: the checkpoint file (path, size and modification time, so a retrained
         or resumed run is evaluated again), the test pairs, the device type (inference may run in bf16 on a GPU)
-        and the row's options."""
+        and the row's options. A checkpoint inside the output folder is named by its path relative to it, so that
+        a moved or copied folder (with the files' times kept, as ``cp -a`` does) reuses its rows."""
         from viewseg.model.checkpoint import resolve_checkpoint
 
-        ckpt = resolve_checkpoint(run)
+        ckpt = resolve_checkpoint(run).resolve()
         st = ckpt.stat()
         b = self.b
-        return {"checkpoint": str(ckpt.resolve()), "bytes": st.st_size, "mtime_ns": st.st_mtime_ns,
+        here = self.out.resolve()
+        name = ckpt.relative_to(here).as_posix() if ckpt.is_relative_to(here) else str(ckpt)
+        return {"checkpoint": name, "bytes": st.st_size, "mtime_ns": st.st_mtime_ns,
                 "test_rooms": _rooms(self.out, b)[2], "pairs_per_room": b.test_pairs_per_room,
                 "size": [b.eval_width, b.eval_height], "device": self.device.type, **options}
 
