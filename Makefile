@@ -10,6 +10,9 @@
 PYTHON   ?= python3
 VENV     ?= .venv
 DEMO_OUT ?= outputs/demo
+# make test: pytest-xdist workers, each test file on one of them (its module fixtures built once), one thread each
+# (tests/conftest.py). 2 = the 2-core CI machine; on a 2-core Zen 2 VM 1005 s instead of 1592 s serial (README).
+TEST_WORKERS ?= 2
 # Demo sizes, chosen for 30 minutes on 2 CPU cores without AMX, install included (raise them on a GPU): measured
 # 27.4 min on a fresh clone there (README, "Demo results"); the earlier sizes (80 + 60 + 60 ViewSeg steps, 200 2D
 # steps, 12 pairs, 5 noise levels) took 41 min. Fine-tuning starts from a trained model: 5 warm-up steps, not 50.
@@ -56,7 +59,7 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 test: install
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 # the quality benchmark (benchmarks/quality.py): its own rooms from SEED, every training, the paper's findings with
 # bootstrap intervals; 60-64 min measured on a 2-core VM with AVX512-BF16 (about 140 min on a 2-core fp32 one at

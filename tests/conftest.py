@@ -5,6 +5,10 @@ import os
 import pytest
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")  # before any test imports OpenGL
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # pytest-xdist (make test: one worker per core): one thread per worker and per training subprocess, before
+    # torch is imported; two 2-thread workers on 2 cores took 1187 s instead of 1005 s (README, "Tests")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
 @pytest.fixture(scope="session")
@@ -50,3 +54,27 @@ def tiny_run(tiny_dataset_dir, tmp_path_factory):
                                 f"out_dir={tmp_path_factory.mktemp('run') / 'tiny'}", "optim.preview_every=100"])
     train(cfg, progress=False)
     return cfg.out_dir
+
+
+#: The quality benchmark's smoke run that :func:`quality_smoke_dir` makes (``--out`` added).
+QUALITY_SMOKE_ARGS = ["--seed", "3", "--budget", "smoke", "--preset", "cpu-tiny", "--resamples", "50",
+                      "--device", "cpu"]
+
+
+@pytest.fixture(scope="session")
+def quality_smoke_dir(tmp_path_factory):
+    """A finished ``benchmarks/quality.py`` folder at smoke size (:data:`QUALITY_SMOKE_ARGS`), made once per test
+    session, also when pytest-xdist's workers share it (a file lock; the first one makes it). Tests copy it
+    (``shutil.copytree`` keeps the checkpoints' modification times, so the copy's evaluation rows are reused)."""
+    from filelock import FileLock
+
+    from tests.test_quality import load_quality
+
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent  # the session's folder, above the workers' own
+    out = base / "quality-smoke"
+    with FileLock(str(out) + ".lock"):
+        if not (out / "results.json").is_file():  # a folder left by a failed attempt resumes
+            assert load_quality().main([*QUALITY_SMOKE_ARGS, "--out", str(out)]) == 0
+    return out

@@ -2,6 +2,7 @@
 
 import importlib
 import json
+import shutil
 import sys
 from pathlib import Path
 
@@ -23,13 +24,20 @@ def _cfg(run: Path) -> dict:
     return yaml.safe_load((run / "config.yaml").read_text())
 
 
-def test_variants_smoke(variants, tmp_path):
-    """Two training seeds of the preset and a variant in one invocation (each fine-tuning a subprocess)."""
+def test_variants_smoke(variants, quality_smoke_dir, tmp_path):
+    """Two training seeds of the preset and a variant in one invocation (each fine-tuning a subprocess), in a copy
+    of the smoke benchmark's folder (its data, runs and rows reused) whose preset row ``finetuned`` was deleted, as
+    if the variants had run first: they must evaluate it again and save its predictions for the figures."""
+    from conftest import QUALITY_SMOKE_ARGS
     from viewseg.eval.bootstrap import load_pairs, run_bootstrap
 
     out = tmp_path / "q"
-    argv = ["--seed", "3", "--out", str(out), "--budget", "smoke", "--preset", "cpu-tiny", "--resamples", "50",
-            "--device", "cpu", "--variant", "View spread!", "model.view_spread=true", "--train-seeds", "2"]
+    shutil.copytree(quality_smoke_dir, out)
+    for gone in (out / "eval" / "finetuned.npz", out / "eval" / "finetuned.json"):
+        gone.unlink()
+    shutil.rmtree(out / "predictions" / "finetuned")
+    argv = [*QUALITY_SMOKE_ARGS, "--out", str(out), "--variant", "View spread!", "model.view_spread=true",
+            "--train-seeds", "2"]
     assert variants.main(argv) == 0
     runs = out / "runs"
     for k, suffix in ((0, ""), (1, "-seed1")):  # the preset's seed-1 runs carry the benchmark's names

@@ -3,6 +3,7 @@
 import importlib.util
 import json
 import os
+import shutil
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -22,11 +23,12 @@ def load_quality():
     return mod
 
 
-def test_quality_benchmark_smoke(tmp_path, capsys):
+def test_quality_benchmark_smoke(quality_smoke_dir, tmp_path, capsys):
+    """The smoke benchmark (conftest.QUALITY_SMOKE_ARGS, made once), then three reruns on a copy of its folder: the
+    copy's rows are reused (the keys name checkpoints inside the folder by their relative paths)."""
     quality = load_quality()
     out = tmp_path / "q"
-    assert quality.main(["--seed", "3", "--out", str(out), "--budget", "smoke", "--preset", "cpu-tiny",
-                         "--resamples", "50", "--device", "cpu"]) == 0
+    shutil.copytree(quality_smoke_dir, out)
     doc = json.loads((out / "results.json").read_text())
     # --device reaches every trainer and every evaluation row
     assert doc["settings"]["device"] == "cpu"
@@ -100,7 +102,7 @@ def test_quality_benchmark_smoke(tmp_path, capsys):
     assert "2 pre-training (cpu-tiny) + 3 fine-tuning steps (cpu-tiny)" in (out / "results-p2-f3.md").read_text()
     assert longer["rows"]["pretrained"] == json.loads((out / "results.json").read_text())["rows"]["pretrained"]
     saved = json.loads((out / "eval" / "finetuned-p2-f3.json").read_text())
-    assert "/runs/finetune-p2-f3/" in saved.pop("key")["checkpoint"]
+    assert saved.pop("key")["checkpoint"] == "runs/finetune-p2-f3/checkpoints/last.ckpt"  # relative: the folder moves
     saved.pop("stuff_ids")
     assert longer["rows"]["finetuned"] == saved
     times3 = json.loads((out / "timings.json").read_text())
