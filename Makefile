@@ -11,7 +11,8 @@ PYTHON   ?= python3
 VENV     ?= .venv
 DEMO_OUT ?= outputs/demo
 # make test: pytest-xdist workers, each test file on one of them (its module fixtures built once), one thread each
-# (tests/conftest.py). 2 = the 2-core CI machine; on a 2-core Zen 2 VM 1005 s instead of 1592 s serial (README).
+# (tests/conftest.py). 2 = the 2-core CI machine; on a 2-core Zen 2 VM 1005 s instead of 1592 s serial (README,
+# "Test suite").
 TEST_WORKERS ?= 2
 # Demo sizes, chosen for 30 minutes on 2 CPU cores without AMX, install included (raise them on a GPU): measured
 # 27.4 min on a fresh clone there (README, "Demo results"); the earlier sizes (80 + 60 + 60 ViewSeg steps, 200 2D
