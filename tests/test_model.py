@@ -45,6 +45,31 @@ def tiny_config(**overrides) -> ModelConfig:
     return ModelConfig(**base)
 
 
+def checkpoint_of(model):
+    """An in-memory checkpoint of ``model`` at step 3, named ``run/last.ckpt``, for the ``--init-from`` tests
+    (:func:`viewseg.model.checkpoint.load_for_finetune`)."""
+    from pathlib import Path
+
+    from viewseg.model.checkpoint import Checkpoint
+
+    return Checkpoint(Path("run/last.ckpt"), 3, {"model": {"num_classes": 5}}, model.state_dict(), None, None, {}, {})
+
+
+def finetune_into(src, model, poison: str) -> tuple[list[str], list[str]]:
+    """``load_for_finetune`` of ``src``'s checkpoint (:func:`checkpoint_of`) into ``model``, whose parameter
+    ``poison`` is first filled with ones (so that a tensor left unloaded shows). Checks that every tensor it starts
+    at zero is zero and every other one is ``src``'s; returns (the zero-started names, the log lines)."""
+    from viewseg.model.checkpoint import load_for_finetune
+
+    with torch.no_grad():
+        model.get_parameter(poison).fill_(1.0)
+    logs = []
+    started = load_for_finetune(model, checkpoint_of(src), logs.append)
+    for k, v in model.state_dict().items():
+        assert torch.equal(v, torch.zeros_like(v) if k in started else src.state_dict()[k]), k
+    return started, logs
+
+
 def t32(a) -> torch.Tensor:
     return torch.as_tensor(np.asarray(a), dtype=torch.float32)
 

@@ -228,27 +228,19 @@ def test_learned_skip_pool_weights_each_view_by_its_gate():
 def test_init_from_a_mean_pool_run_starts_the_view_gates_at_zero():
     """--init-from a checkpoint without skip gates into a learned-pool model: every tensor loaded, the gates zero (so
     the model computes what the checkpoint did), a message names them; any other missing tensor is still an error."""
-    from pathlib import Path
-
-    from tests.test_model import tiny_config
-    from viewseg.model.checkpoint import Checkpoint, load_for_finetune
+    from tests.test_model import checkpoint_of, finetune_into, tiny_config
+    from viewseg.model.checkpoint import load_for_finetune
 
     torch.manual_seed(0)
     src = ViewSeg(tiny_config(semantic_skip=True))
-    ckpt = Checkpoint(Path("run/last.ckpt"), 3, {"model": {"num_classes": 5}}, src.state_dict(), None, None, {}, {})
     model = ViewSeg(tiny_config(semantic_skip=True, semantic_skip_pool="learned"))
-    with torch.no_grad():
-        model.mlp_fine.skip_gate.weight.fill_(1.0)
-    logs = []
-    gates = load_for_finetune(model, ckpt, logs.append)
+    gates, logs = finetune_into(src, model, "mlp_fine.skip_gate.weight")
     assert gates == ["mlp_coarse.skip_gate.bias", "mlp_coarse.skip_gate.weight", "mlp_fine.skip_gate.bias",
                      "mlp_fine.skip_gate.weight"]
-    for k, v in model.state_dict().items():
-        assert torch.equal(v, torch.zeros_like(v) if k in gates else src.state_dict()[k]), k
     assert len(logs) == 1 and "run/last.ckpt" in logs[0] and "mlp_fine.skip_gate.weight" in logs[0]
     partial = {k: v for k, v in src.state_dict().items() if k != "mlp_fine.lin_sem.bias"}
     with pytest.raises(CheckpointError, match=r"missing \['mlp_fine\.lin_sem\.bias'\]"):
-        load_for_finetune(model, dataclasses.replace(ckpt, model=partial), logs.append)
+        load_for_finetune(model, dataclasses.replace(checkpoint_of(src), model=partial), logs.append)
 
 
 def test_semantic_skip_initialised_from_the_2d_classifier(tiny_dataset_dir, tmp_path):

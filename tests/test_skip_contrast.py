@@ -1,12 +1,9 @@
 """model.semantic_skip_pool=contrast: the skip's view gates also see how each view's state differs from the others."""
 
-from pathlib import Path
-
 import pytest
 import torch
 
 from viewseg.model import ModelConfig, ViewSeg
-from viewseg.model.checkpoint import Checkpoint, load_for_finetune
 from viewseg.model.mlp import ResnetFC
 
 
@@ -73,21 +70,15 @@ def test_contrast_gradient_is_finite_when_the_views_agree_and_flows_when_they_di
 
 def test_init_from_a_learned_pool_run_starts_the_contrast_at_zero():
     """--init-from a learned-pool checkpoint: its skip_gate loaded, skip_contrast zero, one message naming it."""
-    from tests.test_model import tiny_config
+    from tests.test_model import finetune_into, tiny_config
 
     torch.manual_seed(0)
     src = ViewSeg(tiny_config(semantic_skip=True, semantic_skip_pool="learned"))
     with torch.no_grad():
         src.mlp_fine.skip_gate.weight.normal_()
-    ckpt = Checkpoint(Path("run/last.ckpt"), 3, {"model": {"num_classes": 5}}, src.state_dict(), None, None, {}, {})
     model = ViewSeg(tiny_config(semantic_skip=True, semantic_skip_pool="contrast"))
-    with torch.no_grad():
-        model.mlp_coarse.skip_contrast.weight.fill_(1.0)
-    logs = []
-    started = load_for_finetune(model, ckpt, logs.append)
+    started, logs = finetune_into(src, model, "mlp_coarse.skip_contrast.weight")
     assert started == sorted(f"mlp_{p}.skip_contrast.{t}" for p in ("coarse", "fine") for t in ("bias", "weight"))
-    for k, v in model.state_dict().items():
-        assert torch.equal(v, torch.zeros_like(v) if k in started else src.state_dict()[k]), k
     assert len(logs) == 1 and "skip_contrast" in logs[0] and "run/last.ckpt" in logs[0]
 
 

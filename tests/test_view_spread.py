@@ -7,7 +7,6 @@ import pytest
 import torch
 
 from viewseg.model import ModelConfig, ViewSeg
-from viewseg.model.checkpoint import Checkpoint, load_for_finetune
 from viewseg.model.mlp import ResnetFC
 
 
@@ -70,20 +69,14 @@ def test_spread_gradient_is_finite_when_the_views_agree():
 
 def test_init_from_a_run_without_the_spread_starts_it_at_zero():
     """--init-from a checkpoint without lin_spread: every other tensor loaded, lin_spread zero, one message."""
-    from tests.test_model import tiny_config
+    from tests.test_model import finetune_into, tiny_config
 
     torch.manual_seed(0)
     src = ViewSeg(tiny_config(semantic_skip=True))
-    ckpt = Checkpoint(Path("run/last.ckpt"), 3, {"model": {"num_classes": 5}}, src.state_dict(), None, None, {}, {})
     model = ViewSeg(tiny_config(semantic_skip=True, semantic_skip_pool="learned", view_spread=True))
-    with torch.no_grad():
-        model.mlp_coarse.lin_spread.weight.fill_(1.0)
-    logs = []
-    started = load_for_finetune(model, ckpt, logs.append)
+    started, logs = finetune_into(src, model, "mlp_coarse.lin_spread.weight")
     assert started == sorted(f"mlp_{p}.{m}.{t}" for p in ("coarse", "fine") for m in ("lin_spread", "skip_gate")
                              for t in ("bias", "weight"))
-    for k, v in model.state_dict().items():
-        assert torch.equal(v, torch.zeros_like(v) if k in started else src.state_dict()[k]), k
     assert len(logs) == 1 and "lin_spread or skip_gate" in logs[0] and "run/last.ckpt" in logs[0]
 
 
