@@ -269,6 +269,12 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
 ZERO_START = ("skip_gate", "skip_contrast", "lin_spread")
 
 
+def is_zero_start(name: str) -> bool:
+    """Whether parameter ``name`` (``implicit.mlp.skip_gate.weight``) belongs to a :data:`ZERO_START` layer."""
+    parts = name.split(".")
+    return len(parts) >= 2 and parts[-2] in ZERO_START
+
+
 def load_for_finetune(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[str], None] = print) -> list[str]:
     """Initialise ``model`` from a checkpoint's weights (``--init-from``); returns the re-initialised names.
 
@@ -283,7 +289,7 @@ def load_for_finetune(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[s
     own = model.state_dict()
     old_k = int(ckpt.config.get("model", {}).get("num_classes", -1))
     new_k = int(getattr(getattr(model, "cfg", None), "num_classes", -1))
-    zero_started = sorted(k for k in set(own) - set(ckpt.model) if set(k.split(".")[-2:-1]) & set(ZERO_START))
+    zero_started = sorted(k for k in set(own) - set(ckpt.model) if is_zero_start(k))
     missing = sorted(set(own) - set(ckpt.model) - set(zero_started))
     unexpected = sorted(set(ckpt.model) - set(own))
     if missing or unexpected:

@@ -110,6 +110,13 @@ class OptimConfig:
     ``lr * final_lr_ratio`` at ``steps``). See :func:`learning_rate`."""
     final_lr_ratio: float = 0.1
     """Where ``cosine`` ends, as a fraction of lr."""
+    zero_start_lr_scale: float = 1.0
+    """Learning-rate multiplier for the layers that weigh and compare the source views, those that start at zero
+    (:data:`viewseg.model.checkpoint.ZERO_START`: ``skip_gate``, ``skip_contrast``, ``lin_spread``), in every run
+    whose model has them: their own Adam parameter group at ``lr x`` this on the same schedule. Adam moves a weight
+    by at most about lr per step, so at 5e-4 a zero-started gate leaves zero by < 0.15 in a 300-step fine-tuning
+    (README, "Fine-tuning variants"). 1 = one learning rate for all (one parameter group, as before); a run
+    resumes only with the parameter groups it was saved with."""
     steps: int = 2000
     """Optimiser steps in total (a resumed run continues up to this)."""
     batch_size: int = 1
@@ -408,6 +415,8 @@ def validate(cfg: TrainConfig) -> None:
     if o.steps < 0 or o.batch_size < 1 or o.lr <= 0:
         raise ConfigError(f"need optim.steps >= 0, optim.batch_size >= 1, optim.lr > 0 "
                           f"(got {o.steps}, {o.batch_size}, {o.lr})")
+    if o.zero_start_lr_scale <= 0:
+        raise ConfigError(f"need optim.zero_start_lr_scale > 0 (got {o.zero_start_lr_scale})")
     if o.warmup_steps < 0 or not 0.0 <= o.final_lr_ratio <= 1.0 or o.lr_schedule not in LR_SCHEDULES:
         raise ConfigError(f"need optim.warmup_steps >= 0, 0 <= optim.final_lr_ratio <= 1 and optim.lr_schedule in "
                           f"{LR_SCHEDULES} (got {o.warmup_steps}, {o.final_lr_ratio}, {o.lr_schedule!r})")

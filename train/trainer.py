@@ -101,12 +101,31 @@ class DistInfo:
 
 
 
-def make_optimizer(model: torch.nn.Module, lr: float, device: torch.device) -> torch.optim.Adam:
+def make_optimizer(model: torch.nn.Module, lr: float, device: torch.device,
+                   zero_start_lr_scale: float = 1.0) -> torch.optim.Adam:
     """Adam over all parameters; the fused single-kernel form where torch has one (CPU and CUDA): same update
     rule, on 2 CPU cores 17 ms instead of 74 ms per step for ViewSeg's 220 tensors (23 M parameters). The
-    optimizer state (and so a checkpoint) is the same either way."""
+    optimizer state (and so a checkpoint) is the same either way.
+
+    With ``zero_start_lr_scale`` != 1 (``optim.zero_start_lr_scale``) and a model that has layers named in
+    :data:`~viewseg.model.checkpoint.ZERO_START`, their parameters form a second group whose ``lr_scale`` is that
+    multiplier (:func:`set_learning_rate`); otherwise one group of every parameter, ``lr_scale`` 1."""
     fused = device.type in ("cpu", "cuda")
-    return torch.optim.Adam(model.parameters(), lr=lr, fused=fused or None)
+    named = list(model.named_parameters())
+    scaled = [p for n, p in named if ckpt_io.is_zero_start(n)] if zero_start_lr_scale != 1.0 else []
+    rest = [p for n, p in named if not (scaled and ckpt_io.is_zero_start(n))]
+    groups = [{"params": rest, "lr_scale": 1.0}]
+    if scaled:
+        groups.append({"params": scaled, "lr_scale": float(zero_start_lr_scale)})
+    return torch.optim.Adam(groups, lr=lr, fused=fused or None)
+
+
+def set_learning_rate(optimizer: torch.optim.Optimizer, o, step: int) -> None:
+    """Every parameter group's lr for ``step``: the schedule's (:func:`~viewseg.train.config.learning_rate`) times
+    the group's ``lr_scale`` (:func:`make_optimizer`; 1 for a group without one)."""
+    lr = learning_rate(o, step)
+    for group in optimizer.param_groups:
+        group["lr"] = lr * group.get("lr_scale", 1.0)
 
 def setup_distributed(use_cuda: bool) -> DistInfo:
     """Join the process group torchrun describes in the environment (WORLD_SIZE > 1), else a single process."""
@@ -367,12 +386,22 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
     model = build_method(cfg.method, cfg.model).to(device)
     if method_cls.reseed_per_rank:
         torch.manual_seed(o.seed + 1 + info.rank)
-    optimizer = make_optimizer(model, o.lr, device)
+    optimizer = make_optimizer(model, o.lr, device, o.zero_start_lr_scale)
     scaler = torch.amp.GradScaler("cuda", enabled=ac_dtype == torch.float16)
     step = 0
     if state is not None:
         model.load_state_dict(state.model)
+        saved_groups = len(state.optimizer["param_groups"])
+        if saved_groups != len(optimizer.param_groups):
+            raise RunFolderError(f"{last_path}: its optimizer has {saved_groups} parameter group(s), this run "
+                                 f"{len(optimizer.param_groups)} (optim.zero_start_lr_scale "
+                                 f"{state.config.get('optim', {}).get('zero_start_lr_scale', 1.0)} -> "
+                                 f"{o.zero_start_lr_scale}); resume with the checkpoint's, or start a new run "
+                                 f"with --init-from")
+        scales = [g["lr_scale"] for g in optimizer.param_groups]
         optimizer.load_state_dict(state.optimizer)
+        for group, scale in zip(optimizer.param_groups, scales):  # this run's multiplier, not the saved one
+            group["lr_scale"] = scale
         if state.scaler:
             scaler.load_state_dict(state.scaler)
         step = state.step
@@ -453,8 +482,7 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
             if noise is not None:
                 batch = noisy_sources(batch, noise, step, info.rank, d.camera_noise_source_rays)
             optimizer.zero_grad(set_to_none=True)
-            for group in optimizer.param_groups:
-                group["lr"] = learning_rate(o, step)
+            set_learning_rate(optimizer, o, step)
             with torch.autocast(device.type, dtype=ac_dtype or torch.float32, enabled=ac_dtype is not None):
                 terms = net(batch)
             if not math.isfinite(terms.as_dict()["total"]):
