@@ -261,7 +261,7 @@ def test_cli_help_and_print_config(capsys, tmp_path):
     assert all(name in help_text for name in PRESETS) and "optim.lr" in help_text
     docs = field_docs(TrainConfig)  # --help-config: every config key has the docstring under its field
     assert set(docs) == set(config_keys(TrainConfig)) and all(docs.values())
-    assert train_main(["--out", str(tmp_path), "--help-config"]) == 0
+    assert train_main(["--help-config"]) == 0  # alone, as --help
     assert "optim.lr = 0.0005  (float)" in capsys.readouterr().out
     assert train_main(["--data", "D", "--out", str(tmp_path), "--preset", "paper", "--steps", "7",
                        "--set", "optim.lr=1e-4", "--print-config"]) == 0
@@ -270,6 +270,9 @@ def test_cli_help_and_print_config(capsys, tmp_path):
     assert cfg.data.root == "D" and cfg.out_dir == str(tmp_path)
     assert train_main(["--data", "D", "--out", str(tmp_path), "--set", "optim.nope=1"]) == 2
     assert "valid keys" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:  # anything but --help / --help-config needs the run folder
+        train_main(["--data", "D"])
+    assert e.value.code == 2 and "required: --out" in capsys.readouterr().err
 
 
 # ---------------------------------------------------------------------------------------------- runs

@@ -79,8 +79,8 @@ def build_parser(prog: str = "viewseg-train") -> argparse.ArgumentParser:
                         "or a dataset folder of the official ViewSeg release holding cameras_{split}.pt (split: "
                         "--set data.split=) or one such file (required unless --resume finds it in the run's "
                         "config.yaml)")
-    p.add_argument("--out", type=Path, required=True,
-                   help="run folder; created if missing; must not hold a run unless --resume is given")
+    p.add_argument("--out", type=Path, default=None,
+                   help="run folder (required); created if missing; must not hold a run unless --resume is given")
     p.add_argument("--preset", default=cmd["preset"], choices=list(PRESETS),
                    help=f"starting configuration, which names the method (see the list below; default "
                         f"{cmd['preset']}); ignored with --resume when the run folder has a config.yaml")
@@ -130,10 +130,13 @@ def main(argv: list[str] | None = None, prog: str = "viewseg-train") -> int:
     """Exit status 0 on success, 2 for a usage error (bad option values, an unusable --out), 1 for bad data (a
     dataset image, cameras.json or another file of the dataset, a checkpoint, an encoder weights file) or a
     diverged run; errors are one line ``<prog>: <message>`` on stderr naming the file and the problem."""
-    args = build_parser(prog).parse_args(argv)
-    if args.help_config:
+    parser = build_parser(prog)
+    args = parser.parse_args(argv)
+    if args.help_config:  # alone, as --help: it explains the --preset's config and needs no run folder
         print(describe_config(preset(args.preset)))
         return 0
+    if args.out is None:
+        parser.error("the following arguments are required: --out")
     try:
         cfg = resolve_config(args, classes_follow_label_set=prog == "viewseg-train-2d")
     except ConfigError as e:
