@@ -51,6 +51,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import subprocess
 import sys
 import time
@@ -674,7 +675,7 @@ def main(argv: list[str] | None = None) -> int:
                 "wall_time_min": wall, "total_time_min": sum(stages.values()) / 60, "stage_seconds": stages,
                 "machine": f"{os.uname().nodename} ({os.cpu_count()} cores)",
                 "device": str(ev.device),
-                "command": " ".join(["python benchmarks/quality.py", *(argv if argv is not None else sys.argv[1:])])}
+                "command": shlex.join(["python", "benchmarks/quality.py", *(argv if argv is not None else sys.argv[1:])])}
     write_outputs(out, results, found, settings, b, tag)
     print((out / f"results{tag}.md").read_text())
     print(f"quality: {wall:.1f} min wall time in this invocation, {settings['total_time_min']:.1f} min in the "

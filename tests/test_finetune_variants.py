@@ -2,6 +2,7 @@
 
 import importlib
 import json
+import shlex
 import shutil
 import sys
 from pathlib import Path
@@ -80,6 +81,8 @@ def test_variants_smoke(variants, quality_smoke_dir, tmp_path):
     assert "means of 2 training runs" in md
     assert doc["settings"]["num_pairs"] == 3 and doc["settings"]["pretrain_run"] == "runs/pretrain"
     assert doc["settings"]["train_seeds"] == 2
+    # the recorded command is one a shell runs as given: a variant's name with spaces keeps its quotes
+    assert shlex.split(doc["settings"]["command"])[2:] == argv and "'View spread!'" in md
 
 
 def meta_miou(out: Path, row: str) -> float:
