@@ -48,7 +48,8 @@ class SceneWriter:
                 unreadable manifest, a render with other settings, or one made from other content of the scene
                 folder (``settings["source"]``), or a partial render that recorded no content digest. A render
                 whose recorded digest equals ``inputs`` may name another ``source`` path: the scene folder (with
-                the output folder, e.g. a copied benchmark folder) was moved or copied.
+                the output folder, e.g. a copied benchmark folder) was moved or copied
+                (:func:`viewseg.render.dataset.render_scene` then records the new path).
         """
         if self.out.exists() and not self.out.is_dir():
             raise DatasetError(f"{self.out}: exists and is not a folder; choose another --out")

@@ -135,7 +135,11 @@ def render_scene(scene_dir: str | Path, out_dir: str | Path, cfg: RenderConfig, 
     state = writer.existing_state(settings, inputs)
     writer.remove_temp_files()  # the folder is this render's (or absent): temp files there are a killed run's
     if state == "complete":  # nothing to do: skip loading the mesh and planning the trajectory
-        num_views = json.loads((out / layout.MANIFEST).read_text())["num_views"]
+        manifest = json.loads((out / layout.MANIFEST).read_text())
+        if manifest["settings"].get("source") != settings["source"]:  # the same content moved: record where
+            manifest["settings"]["source"] = settings["source"]
+            writer.write_manifest(manifest)
+        num_views = manifest["num_views"]
         pairs = layout.pairs_from_json((out / layout.PAIRS).read_text())
         return SceneRenderResult(scene_dir.name, out, num_views, 0, len(pairs), "complete")
     mesh, info = load_semantic_mesh(scene_dir)

@@ -124,19 +124,30 @@ def test_other_settings_in_the_same_folder_are_refused(tiny_scene_dir, rendered)
 
 def test_a_moved_scene_folder_with_the_same_content_is_the_same_render(tiny_scene_dir, rendered, tmp_path):
     """The manifest records the scene folder's path and a digest of its files: the same files at another path
-    (a moved or copied scene, e.g. a copied benchmark folder) resume the render as complete; other settings, or
-    other content at the new path, are still refused."""
-    out, cfg, _ = rendered
+    (a moved or copied scene, e.g. a copied benchmark folder) resume the render as complete, and its manifest then
+    names the new path; other settings, or other content at either path, are still refused."""
+    out = tmp_path / "render"
+    shutil.copytree(rendered[0], out)  # this test rewrites the manifest: not the module's render
+    cfg = rendered[1]
     moved = tmp_path / "elsewhere" / tiny_scene_dir.name
     shutil.copytree(tiny_scene_dir, moved)
     before = tree_hashes(out)
     assert render_scene(moved, out, cfg, progress=False).rendered == 0
-    assert tree_hashes(out) == before
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["settings"]["source"] == str(moved.resolve())  # where its scene is now; no other file changed
+    assert {k: v for k, v in tree_hashes(out).items() if k != "manifest.json"} == \
+        {k: v for k, v in before.items() if k != "manifest.json"}
     with pytest.raises(DatasetError, match="other settings"):
         render_scene(moved, out, RenderConfig(label_set="nyu40", **SMALL), progress=False)
-    info = moved / SEMANTIC_INFO_JSON  # a file the render reads (RENDER_INPUTS), still valid JSON
+    third = tmp_path / "third" / tiny_scene_dir.name
+    shutil.copytree(tiny_scene_dir, third)
+    info = third / SEMANTIC_INFO_JSON  # a file the render reads (RENDER_INPUTS), still valid JSON
     info.write_bytes(info.read_bytes() + b"\n")
     with pytest.raises(DatasetError, match="other settings"):  # another path and content: not this render
+        render_scene(third, out, cfg, progress=False)
+    info = moved / SEMANTIC_INFO_JSON
+    info.write_bytes(info.read_bytes() + b"\n")
+    with pytest.raises(DatasetError, match="other content of the scene folder"):  # its recorded path, changed
         render_scene(moved, out, cfg, progress=False)
 
 
