@@ -177,13 +177,17 @@ class ResnetFC(nn.Module):
             return None
         if self.skip_gate is None:
             return skip.mean(dim=1)
+        return (self.view_weights(h_views, dev).to(skip.dtype) * skip).sum(dim=1)
+
+    def view_weights(self, h_views: torch.Tensor, dev: torch.Tensor | None) -> torch.Tensor:
+        """The learned pool's weights of the views (B, V, N, 1), summing to 1 over V, in the states' dtype (float32
+        for half precision) (:meth:`_pool_skip`; ``benchmarks/view_weights.py`` records them)."""
         scores = self.skip_gate(h_views)  # (B, V, N, 1)
         if self.skip_contrast is not None:
             scores = scores + self.skip_contrast(dev)  # (B, V, N, 1)
         if scores.dtype in (torch.float16, torch.bfloat16):
             scores = scores.float()  # the softmax in float32 under autocast
-        weights = torch.softmax(scores, dim=1).to(skip.dtype)  # (B, V, N, 1)
-        return (weights * skip).sum(dim=1)
+        return torch.softmax(scores, dim=1)
 
     def _combine(self, mean: torch.Tensor, dev: torch.Tensor | None) -> torch.Tensor:
         """The views' mean state (B, N, hidden), plus with ``lin_spread`` a linear map of the mean over views of
