@@ -7,7 +7,7 @@ are averaged over the samples with the rendering weights, so that the points nea
 weights are 1 / V; a gate that tells a misaligned view would give view 0 less when it is perturbed.
 
     python benchmarks/view_weights.py DATASET --scenes synth_000 synth_001 synth_002 --runs RUN [RUN ...] \\
-        [--pairs 20] [--size 64x48] [--noise-deg 10]
+        [--pairs 4] [--size 64x48] [--noise-deg 10]
 
 For the quality benchmark's folder: ``DATASET = <out>/dataset``, its test rooms and ``<out>/runs/<run>``.
 Per run: view 0's share with exact cameras and with view 0 perturbed, their difference (a bootstrap 95% interval
@@ -90,20 +90,23 @@ def run_table(run: str, data: str, scenes, pairs: int, size: tuple[int, int], no
     from viewseg.eval.evaluate import eval_dataset, load_model, source_poses
     from viewseg.trajectories.noise import CameraNoise
 
+    from viewseg.data.layout import find_scenes
+
     model, cfg = load_model(run, "cpu", inference="exact")
-    ds = eval_dataset(data, cfg, scenes, None, size, pairs)
     noise = CameraNoise(rotation_deg=noise_deg)
     clean, noisy = [], []
-    for i in range(len(ds)):
-        s = ds.sample(i, epoch=0, include_full_target=True)
-        clean.append(pool_weights(model, s, s.src_c2w, ds.height, ds.width))
-        moved = s.src_c2w.clone()
-        moved[0] = torch.as_tensor(source_poses(s, noise)[0], dtype=moved.dtype)  # view 0 alone perturbed
-        noisy.append(pool_weights(model, s, moved, ds.height, ds.width))
+    for scene_dir in find_scenes(data, scenes):
+        ds = eval_dataset(scene_dir, cfg, None, None, size, pairs)  # the scene's first pairs
+        for i in range(len(ds)):
+            s = ds.sample(i, epoch=0, include_full_target=True)
+            clean.append(pool_weights(model, s, s.src_c2w, ds.height, ds.width))
+            moved = s.src_c2w.clone()
+            moved[0] = torch.as_tensor(source_poses(s, noise)[0], dtype=moved.dtype)  # view 0 alone perturbed
+            noisy.append(pool_weights(model, s, moved, ds.height, ds.width))
     c0 = np.array([p.share0 for p in clean])
     n0 = np.array([p.share0 for p in noisy])
     fmt = "{:.3f} [{:.3f}, {:.3f}]".format
-    return [Path(run).name, str(len(ds)), fmt(*interval(c0)), fmt(*interval(n0)), fmt(*interval(n0 - c0)),
+    return [Path(run).name, str(len(clean)), fmt(*interval(c0)), fmt(*interval(n0)), fmt(*interval(n0 - c0)),
             f"{np.mean([p.spread for p in clean]):.3f}", f"{np.mean([p.spread for p in noisy]):.3f}"]
 
 
@@ -112,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("dataset", help="dataset folder (viewseg-render), e.g. <quality out>/dataset")
     ap.add_argument("--scenes", nargs="+", default=None, help="scenes of the dataset (default all)")
     ap.add_argument("--runs", nargs="+", required=True, help="training run folders or checkpoint files")
-    ap.add_argument("--pairs", type=int, default=20, help="first N pairs of the scenes (default 20)")
+    ap.add_argument("--pairs", type=int, default=4, help="the first N pairs of each scene (default 4)")
     ap.add_argument("--size", default="64x48", help="target size WxH (default 64x48, the quality benchmark's)")
     ap.add_argument("--noise-deg", type=float, default=10.0, help="rotation noise of view 0, degrees (default 10)")
     args = ap.parse_args(argv)

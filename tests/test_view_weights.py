@@ -61,7 +61,7 @@ def test_the_table_compares_exact_and_perturbed_view_0(vw, gated_run, tiny_datas
     row = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| gated |")]
     assert len(row) == 1, row
     cells = row[0].strip("|").split("|")
-    assert cells[1].strip() == "3"
+    assert cells[1].strip() == "6"  # the first 3 pairs of each of the 2 scenes
     exact, perturbed, diff = (float(re.match(r"\s*(-?[\d.]+)", c).group(1)) for c in cells[2:5])
     assert diff == pytest.approx(perturbed - exact, abs=2e-3) and perturbed != exact
 
