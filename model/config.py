@@ -122,8 +122,9 @@ class ModelConfig:
     combination, so the field can learn which views see the point. ``contrast``: ``learned``, and each view's score
     also gets a linear map (``skip_contrast``, hidden -> 1) of how its state differs from the views' mean there
     (per channel the absolute deviation), so that a view out of line with the others, as a perturbed source camera
-    is, can be told from one that agrees; whether that helps noise-aware training is what
-    ``benchmarks/finetune_variants.py`` measures (not yet at full size). The gates start at zero (the mean), and a
+    is, can be told from one that agrees. Measured at 300 fine-tuning steps (README, "Fine-tuning variants"), it did
+    not help noise-aware training, and ``benchmarks/view_weights.py`` found that neither pool's gates weigh a
+    perturbed view down. The gates start at zero (the mean), and a
     checkpoint without them (``--init-from`` a ``mean`` or ``learned`` run) loads with the missing ones at that
     start."""
 
@@ -133,8 +134,9 @@ class ModelConfig:
     their mean (IBRNet's variance cue, in a form whose gradient stays finite when the views agree). The mean alone
     cannot tell a point every view sees alike from one where they contradict each other, as they do off the
     surfaces and when source cameras are perturbed, so noise-aware training may have nothing to learn to hedge
-    from; whether this changes that is what ``benchmarks/finetune_variants.py`` measures (not yet at full size;
-    about 22% more time per training step, README). A checkpoint without it (``--init-from``) loads with
+    from. Measured at 300 fine-tuning steps with ``optim.zero_start_lr_scale=10`` (README, "Fine-tuning
+    variants"), noise-aware training with it did worse under noise than clean training (-1.21 mIoU, interval
+    excluding 0); 9-22% more time per training step on two VMs (README). A checkpoint without it (``--init-from``) loads with
     ``lin_spread`` at zero, computing what the checkpoint did. Not in the paper: every preset keeps it off."""
 
     def __post_init__(self) -> None:
