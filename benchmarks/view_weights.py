@@ -37,10 +37,11 @@ class PairWeights:
     """the same average of max_v weight_v - min_v weight_v (0 for equal weights)."""
 
 
-def pool_weights(model, sample, src_c2w: torch.Tensor, height: int, width: int,
-                 chunk: int = 512) -> PairWeights:
-    """Render every pixel of ``sample``'s target (exact path) from its sources at ``src_c2w`` (V, 4, 4) and record
-    the fine pass's pool weights of the views, ``chunk`` rays at a time."""
+def pool_weights(model, sample, poses: list[torch.Tensor], height: int, width: int,
+                 chunk: int = 512) -> list[PairWeights]:
+    """For each of ``poses`` (source cameras (V, 4, 4) c2w_opencv), render every pixel of ``sample``'s target
+    (exact path) from its source images, encoded once, and record the fine pass's pool weights of the views,
+    ``chunk`` rays at a time."""
     from viewseg.core.camera_torch import pixel_grid, rays_for_pixels
     from viewseg.model.types import Rays
 
@@ -56,41 +57,36 @@ def pool_weights(model, sample, src_c2w: torch.Tensor, height: int, width: int,
         return w
 
     mlp.view_weights = record  # an instance attribute shadows the method while this pair renders
-    total = share = spread = 0.0
+    results = []
     try:
         uv = pixel_grid(height, width)[None]  # (1, R, 2)
         rays = Rays(*rays_for_pixels(sample.tgt_K[None], sample.tgt_c2w[None], uv))
         with torch.no_grad():
             feats = model.encode(sample.src_rgb[None])
-            for start in range(0, rays.num_rays, chunk):
-                final = model.render_rays(feats, sample.src_K[None], src_c2w[None],
-                                          rays.slice(start, start + chunk), perturb=False).final
-                b, r, s = final.weights.shape
-                w = seen[-1][..., 0].reshape(b, -1, r, s)  # (1, V, r, S): the last call is the fine pass's
-                wr = final.weights[0]  # (r, S) rendering weights
-                total += float(wr.sum())
-                share += float((wr * w[0, 0]).sum())
-                spread += float((wr * (w[0].max(dim=0).values - w[0].min(dim=0).values)).sum())
-                seen.clear()
+            for src_c2w in poses:
+                total = share = spread = 0.0
+                for start in range(0, rays.num_rays, chunk):
+                    final = model.render_rays(feats, sample.src_K[None], src_c2w[None],
+                                              rays.slice(start, start + chunk), perturb=False).final
+                    b, r, s = final.weights.shape
+                    w = seen[-1][0, ..., 0].reshape(-1, r, s)  # (V, r, S): the last call is the fine pass's
+                    wr = final.weights[0]  # (r, S) rendering weights
+                    total += float(wr.sum())
+                    share += float((wr * w[0]).sum())
+                    spread += float((wr * (w.max(dim=0).values - w.min(dim=0).values)).sum())
+                    seen.clear()
+                total = max(total, 1e-12)
+                results.append(PairWeights(share / total, spread / total))
     finally:
         del mlp.view_weights
-    total = max(total, 1e-12)
-    share0, spread = share / total, spread / total
-    return PairWeights(share0, spread)
-
-
-def interval(x: np.ndarray, resamples: int = 2000, seed: int = 0) -> tuple[float, float, float]:
-    """Mean of ``x`` (one value per pair) and a bootstrap 95% interval over the pairs."""
-    rng = np.random.default_rng(seed)
-    means = x[rng.integers(0, len(x), (resamples, len(x)))].mean(axis=1)
-    return float(x.mean()), float(np.quantile(means, 0.025)), float(np.quantile(means, 0.975))
+    return results
 
 
 def run_table(run: str, data: str, scenes, pairs: int, size: tuple[int, int], noise_deg: float) -> list[str]:
+    from viewseg.data.layout import find_scenes
+    from viewseg.eval.bootstrap import mean_interval
     from viewseg.eval.evaluate import eval_dataset, load_model, source_poses
     from viewseg.trajectories.noise import CameraNoise
-
-    from viewseg.data.layout import find_scenes
 
     model, cfg = load_model(run, "cpu", inference="exact")
     noise = CameraNoise(rotation_deg=noise_deg)
@@ -99,14 +95,16 @@ def run_table(run: str, data: str, scenes, pairs: int, size: tuple[int, int], no
         ds = eval_dataset(scene_dir, cfg, None, None, size, pairs)  # the scene's first pairs
         for i in range(len(ds)):
             s = ds.sample(i, epoch=0, include_full_target=True)
-            clean.append(pool_weights(model, s, s.src_c2w, ds.height, ds.width))
             moved = s.src_c2w.clone()
             moved[0] = torch.as_tensor(source_poses(s, noise)[0], dtype=moved.dtype)  # view 0 alone perturbed
-            noisy.append(pool_weights(model, s, moved, ds.height, ds.width))
+            exact, perturbed = pool_weights(model, s, [s.src_c2w, moved], ds.height, ds.width)
+            clean.append(exact)
+            noisy.append(perturbed)
     c0 = np.array([p.share0 for p in clean])
     n0 = np.array([p.share0 for p in noisy])
     fmt = "{:.3f} [{:.3f}, {:.3f}]".format
-    return [Path(run).name, str(len(clean)), fmt(*interval(c0)), fmt(*interval(n0)), fmt(*interval(n0 - c0)),
+    return [Path(run).name, str(len(clean)), fmt(*mean_interval(c0)), fmt(*mean_interval(n0)),
+            fmt(*mean_interval(n0 - c0)),
             f"{np.mean([p.spread for p in clean]):.3f}", f"{np.mean([p.spread for p in noisy]):.3f}"]
 
 

@@ -132,6 +132,15 @@ def _interval(diffs: np.ndarray, level: float) -> tuple[float, float]:
     return float(low), float(high)
 
 
+def mean_interval(values, num_resamples: int = 2000, seed: int = 0,
+                  level: float = 0.95) -> tuple[float, float, float]:
+    """The mean of per-pair numbers ``values`` (P,) and its percentile bootstrap interval over the pairs (the same
+    resamples as the metrics' intervals, :func:`resample_weights`): (mean, low, high)."""
+    x = np.asarray(values, dtype=np.float64)
+    w = resample_weights(len(x), num_resamples, seed)  # (R, P)
+    return (float(x.mean()), *_interval(w @ x / len(x), level))
+
+
 def paired_bootstrap(
     a: Sequence[PairAccumulators],
     b: Sequence[PairAccumulators],

@@ -5,7 +5,8 @@ import itertools
 import numpy as np
 import pytest
 
-from viewseg.eval.bootstrap import PairAccumulators, paired_bootstrap, resample_weights, run_bootstrap
+from viewseg.eval.bootstrap import (PairAccumulators, mean_interval, paired_bootstrap, resample_weights,
+                                    run_bootstrap)
 from viewseg.eval.metrics import DepthAccumulator, SemanticConfusion
 
 
@@ -47,6 +48,14 @@ def test_interval_matches_the_enumerated_bootstrap_distribution():
     assert (q25, q75) == (pytest.approx(0.05 / 3), pytest.approx(0.07 / 3))
     half = paired_bootstrap(a, b, l1, "l1", num_resamples=20000, level=0.5, seed=0)
     assert half.low == pytest.approx(q25) and half.high == pytest.approx(q75)
+
+
+def test_mean_interval_of_per_pair_numbers_matches_the_enumerated_distribution():
+    """Per-pair values 1, 2, 3: the bootstrap means are those of 3 draws with replacement (27 outcomes), so the
+    95% interval spans the lowest and highest, 1 and 3, and the 50% one the quartiles 5/3 and 7/3."""
+    assert mean_interval([1.0, 2.0, 3.0], num_resamples=20000) == pytest.approx((2.0, 1.0, 3.0))
+    assert mean_interval([1.0, 2.0, 3.0], num_resamples=20000, level=0.5) == pytest.approx((2.0, 5 / 3, 7 / 3))
+    assert mean_interval([0.4] * 4) == pytest.approx((0.4, 0.4, 0.4))
 
 
 def test_pairing_removes_shared_variation():

@@ -44,15 +44,20 @@ def _sample(run, data):
 
 def test_zero_gates_weigh_the_views_equally_and_trained_ones_do_not(vw, gated_run, tiny_dataset_dir):
     model, ds, s = _sample(gated_run, tiny_dataset_dir)
-    trained = vw.pool_weights(model, s, s.src_c2w, ds.height, ds.width, chunk=50)
+    [trained] = vw.pool_weights(model, s, [s.src_c2w], ds.height, ds.width, chunk=50)
     views = s.src_c2w.shape[0]
     assert 0 < trained.share0 < 1 and trained.spread > 1e-4
     assert "view_weights" not in model.mlp(fine=True).__dict__  # the recorder is gone after the pair
+    moved = s.src_c2w.clone()
+    moved[0, :3, 3] += 0.2
+    both = vw.pool_weights(model, s, [s.src_c2w, moved], ds.height, ds.width, chunk=50)  # sources encoded once
+    assert both == [trained, vw.pool_weights(model, s, [moved], ds.height, ds.width, chunk=50)[0]]
+    assert both[1] != trained
     with torch.no_grad():
         for mlp in (model.mlp_coarse, model.mlp_fine):
             for layer in (mlp.skip_gate, mlp.skip_contrast):
                 layer.weight.zero_(), layer.bias.zero_()
-    equal = vw.pool_weights(model, s, s.src_c2w, ds.height, ds.width, chunk=50)
+    [equal] = vw.pool_weights(model, s, [s.src_c2w], ds.height, ds.width, chunk=50)
     assert equal.share0 == pytest.approx(1 / views, abs=1e-6) and equal.spread == pytest.approx(0, abs=1e-6)
 
 
@@ -69,4 +74,4 @@ def test_the_table_compares_exact_and_perturbed_view_0(vw, gated_run, tiny_datas
 def test_a_model_without_gates_is_refused(vw, tiny_run, tiny_dataset_dir):
     model, ds, s = _sample(tiny_run, tiny_dataset_dir)
     with pytest.raises(SystemExit, match="no learned view gates"):
-        vw.pool_weights(model, s, s.src_c2w, ds.height, ds.width)
+        vw.pool_weights(model, s, [s.src_c2w], ds.height, ds.width)
