@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import shlex
 import sys
 import time
 from dataclasses import asdict
@@ -203,8 +202,7 @@ def main(argv: list[str] | None = None) -> int:
                 "finetune_preset": args.finetune_preset, **extra, "noise_deg": NOISE_DEG,
                 "wall_time_min": (time.perf_counter() - t0) / 60,
                 "machine": f"{os.uname().nodename} ({os.cpu_count()} cores)",
-                "command": shlex.join(["python", "benchmarks/finetune_variants.py",
-                                     *(argv if argv is not None else sys.argv[1:])])}
+                "command": q.command_line("finetune_variants.py", argv)}
     from viewseg.core.io import write_json, write_text
 
     tag = q.length_tags(b, base)[1]

@@ -285,6 +285,11 @@ def finetune(out: Path, b: Budget, finetune_preset: str, log, init: Path, run: P
          f"fine-tuning {run.name}")
 
 
+def command_line(script: str, argv: list[str] | None) -> str:
+    """The command that ran ``benchmarks/<script>`` with ``argv`` (default the process's), as a shell runs it."""
+    return shlex.join(["python", f"benchmarks/{script}", *(argv if argv is not None else sys.argv[1:])])
+
+
 def _common(device: str) -> list[str]:
     return ["--set", f"device={device}", "--no-progress", "--resume"]
 
@@ -675,7 +680,7 @@ def main(argv: list[str] | None = None) -> int:
                 "wall_time_min": wall, "total_time_min": sum(stages.values()) / 60, "stage_seconds": stages,
                 "machine": f"{os.uname().nodename} ({os.cpu_count()} cores)",
                 "device": str(ev.device),
-                "command": shlex.join(["python", "benchmarks/quality.py", *(argv if argv is not None else sys.argv[1:])])}
+                "command": command_line("quality.py", argv)}
     write_outputs(out, results, found, settings, b, tag)
     print((out / f"results{tag}.md").read_text())
     print(f"quality: {wall:.1f} min wall time in this invocation, {settings['total_time_min']:.1f} min in the "
