@@ -139,6 +139,22 @@ class ModelConfig:
     excluding 0); 9-22% more time per training step on two VMs (README). A checkpoint without it (``--init-from``) loads with
     ``lin_spread`` at zero, computing what the checkpoint did. Not in the paper: every preset keeps it off."""
 
+    gate_target_weight: float = 0.0
+    """Weight of a loss that tells the learned view gates (``semantic_skip_pool`` ``learned`` or ``contrast``) how
+    far each source view is off, on the steps of noise-aware training with perturbed cameras (which know the true
+    ones, ``PairSample.src_true_c2w``): at the true surface point of every target ray with a depth, the KL
+    divergence from the target weights ``softmax_v(-d_v / gate_target_px)`` to the pool's weights of the views,
+    ``d_v`` the distance in pixels between the point's projections into view v with its perturbed and its true
+    camera (views it projects outside of in either get target weight 0; occlusion is not modelled), averaged over
+    such points and the passes (``viewseg.model.losses.gate_target_loss``). A perturbed view's features are
+    displaced by ``d_v``, and ``benchmarks/view_weights.py`` found no gate that learned to weigh such a view down
+    unaided. It acts on no other step, so a clean-trained run is the same with it on or off. 0 = off (every
+    preset; not in the paper)."""
+
+    gate_target_px: float = 4.0
+    """The temperature of ``gate_target_weight``'s target, in pixels at the training resolution: views off by
+    this much more than another get e^-1 times its weight (4 px: one cell of the stride-4 feature maps)."""
+
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
             raise ValueError(f"backbone must be one of {BACKBONES}, got {self.backbone!r}")
@@ -173,6 +189,12 @@ class ModelConfig:
                              f"(without the skip, set semantic_skip_pool=mean too)")
         if self.view_spread and self.released_quirk:
             raise ValueError("view_spread needs released_quirk off (the released model has no such layer)")
+        if not self.gate_target_weight >= 0 or not self.gate_target_px > 0:
+            raise ValueError(f"need gate_target_weight >= 0 and gate_target_px > 0, got {self.gate_target_weight} "
+                             f"and {self.gate_target_px}")
+        if self.gate_target_weight > 0 and self.semantic_skip_pool == "mean":
+            raise ValueError("gate_target_weight > 0 needs learned view gates (semantic_skip_pool learned or "
+                             "contrast); the mean pool has none")
         if not self.depth_weight >= 0:
             raise ValueError(f"depth_weight must be >= 0, got {self.depth_weight}")
 

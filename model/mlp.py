@@ -159,6 +159,27 @@ class ResnetFC(nn.Module):
             terms.append(self.lin_sem(z))
         return torch.cat(terms, dim=-1)
 
+    def _before_meet(self, x: torch.Tensor, z_terms: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Each view's state where the views meet (B, V, N, hidden), after ``combine_layer`` trunk blocks, and its
+        skip logits (B, V, N, K), or None without the semantic skip (:meth:`forward`'s arguments)."""
+        h = self.lin_in(x)  # (B, V, N, hidden)
+        skip = None
+        if self.lin_sem is not None:
+            z_terms, skip = z_terms.split([z_terms.shape[-1] - self.skip_dim, self.skip_dim], dim=-1)
+        terms = z_terms.split(self.hidden, dim=-1)  # combine_layer x (B, V, N, hidden); one backward copy
+        for i in range(self.combine_layer):
+            h = self.trunk[i](h + terms[i])
+        return h, skip
+
+    def gate_weights(self, x: torch.Tensor, z_terms: torch.Tensor) -> torch.Tensor:
+        """The learned pool's weights of the views (B, V, N) for :meth:`forward`'s arguments, summing to 1 over V
+        (the target of ``model.gate_target_weight`` compares them; needs ``skip_gate``)."""
+        if self.skip_gate is None:
+            raise ValueError("gate_weights needs learned view gates (semantic_skip_pool learned or contrast)")
+        h, _ = self._before_meet(x, z_terms)  # (B, V, N, hidden)
+        dev = None if self.skip_contrast is None else (h - h.mean(dim=1, keepdim=True)).abs()  # as :meth:`_meet`
+        return self.view_weights(h, dev)[..., 0]  # (B, V, N)
+
     def _meet(self, skip: torch.Tensor | None, h_views: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor]:
         """Where the views meet: per-view states ``h_views`` (B, V, N, hidden) and skip logits (B, V, N, K) -> the
         combined state (B, N, hidden) (:meth:`_combine`) and the pooled skip (B, N, K) (:meth:`_pool_skip`)."""
@@ -204,24 +225,16 @@ class ResnetFC(nn.Module):
         Returns:
             rgb (B, N, 3) in [0, 1], sigma (B, N) >= 0, semantic logits (B, N, K).
         """
-        h = self.lin_in(x)  # (B, V, N, hidden)
         skip = None
-        if self.lin_sem is not None:
-            z_terms, skip = z_terms.split([z_terms.shape[-1] - self.skip_dim, self.skip_dim], dim=-1)
         if self.released_quirk:
-            h = (h + z_terms).mean(dim=1)  # (B, N, hidden)
+            h = (self.lin_in(x) + z_terms).mean(dim=1)  # (B, N, hidden)
             rgb_h = self.rgb_head[-1](h)
             sem_h = self.sem_head[-1](h)
         else:
-            terms = z_terms.split(self.hidden, dim=-1)  # combine_layer x (B, V, N, hidden); one backward copy
-            for i, block in enumerate(self.trunk):
-                if i == self.combine_layer:
-                    skip, h = self._meet(skip, h)  # (B, N, K), (B, N, hidden)
-                if i < self.combine_layer:
-                    h = h + terms[i]
+            h, skip = self._before_meet(x, z_terms)  # (B, V, N, hidden), (B, V, N, K) or None
+            skip, h = self._meet(skip, h)  # (B, N, K), (B, N, hidden)
+            for block in self.trunk[self.combine_layer:]:
                 h = block(h)
-            if self.combine_layer == len(self.trunk):
-                skip, h = self._meet(skip, h)  # (B, N, K), (B, N, hidden)
             rgb_h, sem_h = h, h
             for block in self.rgb_head:
                 rgb_h = block(rgb_h)

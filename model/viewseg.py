@@ -125,6 +125,30 @@ class ViewSeg(nn.Module, Method):
         d_cam = d_cam[:, :, :, None].expand(-1, -1, -1, n_samples, -1).reshape(b, v, n, 3)  # (B, V, R*S, 3)
         return point_encoding(points_cam, d_cam, self.cfg.num_freqs)
 
+    def _point_inputs(self, latent: tuple[torch.Tensor, torch.Tensor], feats: SourceFeatures, src_K: torch.Tensor,
+                      src_c2w: torch.Tensor, points: torch.Tensor,
+                      viewdirs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The implicit function's inputs at points (B, R, S, 3): the point encodings (B, V, R*S, d_in) and the
+        sampled latent terms (B, V, R*S, L), in the dtype of the pass's maps ``latent``."""
+        b, r, s, _ = points.shape
+        maps, bias = latent
+        with record_function("viewseg.feature_sampling"):
+            points_cam = world_to_camera(points.reshape(b, 1, r * s, 3), src_c2w)  # (B, V, R*S, 3)
+            _, grid, valid = project_to_grid(points_cam, src_K, feats.image_size)  # (B, V, R*S, 2), (B, V, R*S)
+            z_terms = sample_features(maps, grid, valid, offset=bias)  # (B, V, R*S, L): lin_z terms incl. bias
+        with record_function("viewseg.mlp"):
+            x = self._encode_points(points_cam, viewdirs, src_c2w, s)  # (B, V, R*S, d_in)
+        dtype = maps.dtype  # the MLP's (a bf16 copy gets bf16 maps, :mod:`viewseg.model.inference`)
+        return x.to(dtype), z_terms.to(dtype)
+
+    def gate_weights(self, feats: SourceFeatures, src_K: torch.Tensor, src_c2w: torch.Tensor,
+                     points: torch.Tensor, viewdirs: torch.Tensor, fine: bool = False) -> torch.Tensor:
+        """The pass's learned pool weights of the views (B, V, R) at world points (B, R, 3) seen along unit
+        directions viewdirs (B, R, 3) (:meth:`query_points`' arguments; ``model.gate_target_weight``)."""
+        x, z_terms = self._point_inputs(self._latent_map(feats, fine), feats, src_K, src_c2w, points[:, :, None],
+                                        viewdirs)  # (B, V, R, d_in), (B, V, R, L)
+        return self.mlp(fine).gate_weights(x, z_terms)  # (B, V, R)
+
     def _query(
         self,
         fine: bool,
@@ -140,15 +164,9 @@ class ViewSeg(nn.Module, Method):
         at points (B, R, S, 3); outputs in the points' dtype."""
         mlp = mlp if mlp is not None else self._point_mlp(fine)
         b, r, s, _ = points.shape
-        maps, bias = latent
-        with record_function("viewseg.feature_sampling"):
-            points_cam = world_to_camera(points.reshape(b, 1, r * s, 3), src_c2w)  # (B, V, R*S, 3)
-            _, grid, valid = project_to_grid(points_cam, src_K, feats.image_size)  # (B, V, R*S, 2), (B, V, R*S)
-            z_terms = sample_features(maps, grid, valid, offset=bias)  # (B, V, R*S, L): lin_z terms incl. bias
+        x, z_terms = self._point_inputs(latent, feats, src_K, src_c2w, points, viewdirs)
         with record_function("viewseg.mlp"):
-            x = self._encode_points(points_cam, viewdirs, src_c2w, s)  # (B, V, R*S, d_in)
-            dtype = maps.dtype  # the MLP's (a bf16 copy gets bf16 maps, :mod:`viewseg.model.inference`)
-            rgb, sigma, logits = mlp(x.to(dtype), z_terms.to(dtype))  # (B, R*S, 3), (B, R*S), (B, R*S, K)
+            rgb, sigma, logits = mlp(x, z_terms)  # (B, R*S, 3), (B, R*S), (B, R*S, K)
         out_dtype = points.dtype  # float32 (or float64) whatever the MLP's precision
         return PointOutputs(rgb.reshape(b, r, s, 3).to(out_dtype), sigma.reshape(b, r, s).to(out_dtype),
                             logits.reshape(b, r, s, -1).to(out_dtype))
@@ -245,10 +263,12 @@ class ViewSeg(nn.Module, Method):
     # ------------------------------------------------------------------ the method interface (viewseg.model.method)
 
     def loss(self, batch) -> "LossTerms":
-        """The paper's loss (:func:`viewseg.model.losses.pair_loss`) of a batched PairSample."""
+        """The paper's loss (:func:`viewseg.model.losses.pair_loss`) of a batched PairSample (with
+        ``cfg.gate_target_weight``, the view gates' target term on a batch with perturbed cameras)."""
         from viewseg.model.losses import pair_loss
 
-        return pair_loss(self, batch, self.cfg.semantic_weight, self.cfg.depth_weight)
+        return pair_loss(self, batch, self.cfg.semantic_weight, self.cfg.depth_weight, self.cfg.gate_target_weight,
+                         self.cfg.gate_target_px)
 
     def predict(self, sample, src_c2w: torch.Tensor, height: int, width: int) -> TargetPrediction:
         """The target camera of ``sample`` rendered whole from its source views (:func:`render_image`)."""

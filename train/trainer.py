@@ -194,14 +194,16 @@ def noisy_sources(batch: PairSample, noise: CameraNoise, step: int, rank: int = 
                   source_rays: str = "noisy") -> PairSample:
     """The batch with perturbed source cameras for optimiser step ``step`` (0-based) of process ``rank``.
 
-    Item b uses the key ``("train", step, rank, b)``; ``batch.src_c2w`` (B, V, 4, 4) is replaced. With
+    Item b uses the key ``("train", step, rank, b)``; ``batch.src_c2w`` (B, V, 4, 4) is replaced, and the true
+    cameras are kept as ``src_true_c2w`` (the gates' target, ``model.gate_target_weight``). With
     ``source_rays="exact"`` (``data.camera_noise_source_rays``) the true cameras are kept as ``src_ray_c2w``, so
     that the source-view rays start from them (:func:`viewseg.model.losses.make_rays`); nothing else changes.
     """
     keys = [("train", int(step), int(rank), b) for b in range(batch.src_c2w.shape[0])]
     true = batch.src_c2w if batch.src_ray_c2w is None else batch.src_ray_c2w  # (B, V, 4, 4)
     return dataclasses.replace(batch, src_c2w=perturb_batch(batch.src_c2w, noise, keys),  # (B, V, 4, 4)
-                               src_ray_c2w=true if source_rays == "exact" else batch.src_ray_c2w)
+                               src_ray_c2w=true if source_rays == "exact" else batch.src_ray_c2w,
+                               src_true_c2w=batch.src_c2w if batch.src_true_c2w is None else batch.src_true_c2w)
 
 
 def _noise_description(d) -> str:
