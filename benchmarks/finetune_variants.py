@@ -12,7 +12,10 @@ fine-tuning preset; the model must still load the pre-trained run, as a layer th
 ``model.view_spread`` does), it fine-tunes twice from the pre-trained run, with exact and with 10-deg noisy
 source cameras (``runs/variant-<slug>``, ``runs/variant-<slug>-noise10``). It evaluates the clean-trained model
 without noise and both models at 10 deg, on the benchmark's test pairs with its noise draws (``eval/``, the
-benchmark's own rows reused). Every step resumes. ``--train-seeds K`` repeats every fine-tuning with
+benchmark's own rows reused). A ``--noisy-variant NAME BASE KEY=VALUE ...`` changes only the noise-trained
+fine-tuning of recipe BASE (``preset`` or a ``--variant``'s name) with settings that act on noisy steps alone
+(``viewseg.train.config.NOISY_STEP_KEYS``, e.g. ``model.gate_target_weight``): its clean-trained model and rows
+are BASE's, so it costs one fine-tuning, not two. Every step resumes. ``--train-seeds K`` repeats every fine-tuning with
 ``optim.seed`` 1 .. K-1 (the preset's as the benchmark's ``--train-seeds``, whose runs and rows are reused).
 
 Output: ``variants.md`` and ``variants.json``. Per recipe: the three rows (mIoU, depth L1), noise- vs
@@ -88,7 +91,10 @@ def markdown(found: list[dict], settings: dict) -> str:
              "|---|---|---|---|---|---|---|---|---|"]
     for f in found:
         rows = " | ".join(f"{r['miou']:.2f} / {r['l1']:.3f}" for r in f["rows"].values())
-        lines.append(f"| {f['recipe']} | {' '.join(f['sets']) or '(the preset)'} | {rows} | "
+        sets = " ".join(f["sets"]) or "(the preset)"
+        if f.get("clean_from"):
+            sets += f" (noise-trained only; clean-trained: {f['clean_from']}'s)"
+        lines.append(f"| {f['recipe']} | {sets} | {rows} | "
                      f"{_cell(f['noise_vs_clean'])} | {'yes' if f['noise_vs_clean']['excludes_zero'] else 'no'} | "
                      f"{_cell(f['clean_vs_preset'])} | {_cell(f['noise_vs_preset'])} |")
     return "\n".join(lines) + "\n"
@@ -105,12 +111,19 @@ def run_variants(out: Path, b, base, preset: str, finetune_preset: str, variants
     tag = q.length_tags(b, base)[1]
     ev = q.Evaluator(out, b, paths, log, device)
     found, reference = [], None
-    for name, sets in [(None, []), *variants]:
+    given = {None: []}  # recipe -> its overrides
+    for name, sets, *base in [(None, []), *variants]:
         clean_run, noise_run, clean, clean10, noise10 = recipe_rows(name)
+        trained = ((clean_run, "0"), (noise_run, "10"))
+        if base:  # a --noisy-variant: BASE's clean-trained model and rows, BASE's overrides and its own
+            clean_run, _, clean, clean10, _ = recipe_rows(base[0])
+            sets, trained = [*given[base[0]], *sets], ((noise_run, "10"),)
+        given[name] = sets
         res = {clean: [], clean10: [], noise10: []}  # row -> one EvalResult per training seed
         runs = {}
         for k in range(seeds):
-            for run, noise in ((clean_run, "0"), (noise_run, "10")):
+            runs[q.seeded(clean_run, k)] = out / "runs" / q.finetune_name(clean_run, tag, k)
+            for run, noise in trained:
                 key = q.seeded(run, k)
                 runs[key] = out / "runs" / q.finetune_name(run, tag, k)  # the preset's: the benchmark's names
                 q.finetune(out, b, finetune_preset, log, paths["pretrain"], runs[key], noise,
@@ -122,7 +135,7 @@ def run_variants(out: Path, b, base, preset: str, finetune_preset: str, variants
                 stem = q.seeded(row, k) + tag
                 res[row].append(ev.viewseg(q.seeded(row, k), runs[q.seeded(run, k)], noise_deg, save=save,
                                            stem=stem))
-        entry = {"recipe": name or "preset", "sets": sets,
+        entry = {"recipe": name or "preset", "sets": sets, "clean_from": (base[0] or "preset") if base else None,
                  "runs": {k: str(v.relative_to(out)) for k, v in runs.items()},
                  "rows": {row: {"miou": sum(r.semantic.miou for r in rs) / seeds,
                                 "iou_things": sum(r.semantic.iou_things for r in rs) / seeds,
@@ -150,6 +163,11 @@ def main(argv: list[str] | None = None) -> int:
                     help="a variant of the fine-tuning recipe: its name, then the --set overrides of the "
                          "fine-tuning preset that make it (e.g. --variant \"view spread\" model.view_spread=true); "
                          "repeat for several")
+    ap.add_argument("--noisy-variant", nargs="+", action="append", default=[], metavar="NAME BASE [KEY=VALUE ...]",
+                    help="a variant of a recipe's noise-trained fine-tuning only: its name, the recipe it changes "
+                         "(preset, or a --variant's name), then --set overrides of settings that act on noisy "
+                         "steps alone (viewseg.train.config.NOISY_STEP_KEYS, e.g. model.gate_target_weight=1); "
+                         "its clean-trained model is that recipe's. Repeat for several")
     ap.add_argument("--budget", choices=sorted(q.BUDGETS), default="full", help="the benchmark's sizes (full or "
                     "smoke, for tests)")
     ap.add_argument("--preset", default="cpu-quality", help="the benchmark's pre-training preset")
@@ -169,12 +187,13 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     from viewseg.core.config import ConfigError, apply_overrides
     from viewseg.model.runtime import DEVICE_NAMES, is_device_name
-    from viewseg.train.config import preset
+    from viewseg.core.config import parse_override
+    from viewseg.train.config import NOISY_STEP_KEYS, preset, validate
 
     if args.train_seeds < 1:
         ap.error(f"--train-seeds must be >= 1, got {args.train_seeds}")
-    if not args.variant:
-        ap.error("give at least one --variant NAME KEY=VALUE ...")
+    if not args.variant and not args.noisy_variant:
+        ap.error("give at least one --variant NAME KEY=VALUE ... (or --noisy-variant NAME BASE KEY=VALUE ...)")
     if not is_device_name(args.device):
         ap.error(f"--device must be {DEVICE_NAMES}, got {args.device!r}")
     args.finetune_preset = args.finetune_preset or q.default_finetune_preset(args.preset)
@@ -184,11 +203,27 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"--variant {name!r}: needs a name of its own (letters or digits) and at least one "
                      f"KEY=VALUE override")
         try:
-            apply_overrides(preset(args.finetune_preset), sets)  # ConfigError naming a bad key or value
+            validate(apply_overrides(preset(args.finetune_preset), sets))  # ConfigError naming a bad key or value
         except ConfigError as e:
             ap.error(f"--variant {name!r}: {e}")
         slugs.add(slug(name))
         variants.append((name, sets))
+    names = {n: sets for n, sets in variants}
+    for name, *rest in args.noisy_variant:
+        base, sets = (rest[0], rest[1:]) if rest else (None, [])
+        if base not in ("preset", *names) or not sets or not slug(name) or slug(name) in slugs:
+            ap.error(f"--noisy-variant {name!r}: needs a name of its own, the recipe it changes (preset or a "
+                     f"--variant's name: {['preset', *names]}) and at least one KEY=VALUE override")
+        try:
+            outside = [kv for kv in sets if parse_override(kv)[0] not in NOISY_STEP_KEYS]
+            if outside:
+                ap.error(f"--noisy-variant {name!r}: {outside} would change the clean-trained model too; it takes "
+                         f"only settings that act on noisy steps alone: {list(NOISY_STEP_KEYS)} (else --variant)")
+            validate(apply_overrides(preset(args.finetune_preset), [*names.get(base, []), *sets]))
+        except ConfigError as e:
+            ap.error(f"--noisy-variant {name!r}: {e}")
+        slugs.add(slug(name))
+        variants.append((name, sets, None if base == "preset" else base))
     base = q.BUDGETS[args.budget]
     b = q.with_steps(ap, args, base, ("pretrain", "finetune"))
     out = args.out or Path("outputs") / "quality" / f"seed{args.seed}"

@@ -85,6 +85,30 @@ def test_variants_smoke(variants, quality_smoke_dir, tmp_path):
     assert shlex.split(doc["settings"]["command"])[2:] == argv and "'View spread!'" in md
 
 
+def test_a_noisy_variant_trains_only_its_noise_run(variants, quality_smoke_dir, tmp_path):
+    """--noisy-variant: one fine-tuning (the base recipe's overrides and its own, with noise); its clean-trained
+    rows are the base's, and its finding 2 compares its noise-trained model with the base's clean-trained one."""
+    from conftest import QUALITY_SMOKE_ARGS
+
+    out = tmp_path / "q"
+    shutil.copytree(quality_smoke_dir, out)
+    argv = [*QUALITY_SMOKE_ARGS, "--out", str(out), "--variant", "spread", "model.view_spread=true",
+            "--noisy-variant", "half noise", "spread", "data.camera_noise_fraction=0.5"]
+    assert variants.main(argv) == 0
+    runs = out / "runs"
+    cfg = _cfg(runs / "variant-half-noise-noise10")
+    assert cfg["data"]["camera_noise_fraction"] == 0.5 and cfg["model"]["view_spread"] is True
+    assert cfg["data"]["camera_noise_deg"] == 10.0 and not (runs / "variant-half-noise").exists()
+    doc = json.loads((out / "variants.json").read_text())
+    spread, half = doc["recipes"][1:]
+    assert half["clean_from"] == "spread" and half["sets"] == ["model.view_spread=true", "data.camera_noise_fraction=0.5"]
+    assert list(half["rows"]) == ["variant-spread", "variant-spread@10", "variant-half-noise-noise10@10"]
+    assert half["rows"]["variant-spread@10"] == spread["rows"]["variant-spread@10"]
+    assert half["noise_vs_clean"]["miou"]["difference"] == pytest.approx(
+        half["rows"]["variant-half-noise-noise10@10"]["miou"] - spread["rows"]["variant-spread@10"]["miou"])
+    assert "(noise-trained only; clean-trained: spread's)" in (out / "variants.md").read_text()
+
+
 def meta_miou(out: Path, row: str) -> float:
     return json.loads((out / "eval" / f"{row}.json").read_text())["semantic"]["miou"]
 
@@ -94,8 +118,13 @@ def meta_miou(out: Path, row: str) -> float:
     (["--variant", "a"], "at least one KEY=VALUE"),
     (["--variant", "a", "model.view_spread=true", "--variant", "A", "model.n_fine=0"], "a name of its own"),
     (["--variant", "a", "model.nope=1"], "--variant 'a': "),
+    (["--variant", "a", "data.camera_noise_fraction=2"], "--variant 'a': need 0 <= data.camera_noise_fraction"),
     (["--variant", "a", "model.view_spread=true", "--finetune-steps", "0"], "--finetune-steps must be >= 1"),
     (["--variant", "a", "model.view_spread=true", "--train-seeds", "0"], "--train-seeds must be >= 1"),
+    (["--noisy-variant", "b", "nope", "data.camera_noise_fraction=0.5"], "the recipe it changes"),
+    (["--noisy-variant", "b", "preset"], "at least one KEY=VALUE"),
+    (["--noisy-variant", "b", "preset", "model.view_spread=true"], "would change the clean-trained model too"),
+    (["--noisy-variant", "b", "preset", "data.camera_noise_fraction=2"], "--noisy-variant 'b': "),
 ])
 def test_variants_reject_bad_arguments(variants, capsys, extra, message):
     with pytest.raises(SystemExit) as e:

@@ -15,6 +15,7 @@ from viewseg.model import ModelConfig, ViewSeg
 from viewseg.model.checkpoint import load_checkpoint
 from viewseg.model.losses import gate_target_loss, gate_target_weights, pair_loss
 from viewseg.train.cli import main as train_main
+from viewseg.train.config import NOISY_STEP_KEYS
 from viewseg.train.trainer import noisy_sources
 from viewseg.trajectories.noise import CameraNoise
 
@@ -135,19 +136,28 @@ def test_the_term_adds_to_the_total_and_trains_the_gates_towards_the_target(tiny
         ModelConfig(semantic_skip=True, semantic_skip_pool="learned", gate_target_px=0.0)
 
 
-def test_clean_training_is_the_same_with_the_term_and_noisy_training_logs_it(tiny_dataset_dir, tmp_path):
+#: A value other than the default for each of NOISY_STEP_KEYS.
+CHANGED = {"data.camera_noise_ramp_steps": "3", "data.camera_noise_fraction": "0.5",
+           "data.camera_noise_source_rays": "exact", "model.gate_target_weight": "1.0", "model.gate_target_px": "1.0"}
+
+
+def test_clean_training_is_the_same_whatever_the_noisy_step_settings(tiny_dataset_dir, tmp_path):
+    """NOISY_STEP_KEYS act on noisy steps alone: a clean run trains bit for bit the same with each changed, a
+    noisy run does not (and logs the gates' term)."""
+    assert sorted(CHANGED) == sorted(NOISY_STEP_KEYS)
     common = ["--data", str(tiny_dataset_dir), "--preset", "cpu-tiny", "--no-progress", "--steps", "2",
               "--set", "cpu_threads=1", "--set", "optim.preview_every=0", "--set", "model.semantic_skip=true",
               "--set", "model.semantic_skip_pool=contrast"]
     runs = {}
-    for name, extra in (("off", []), ("on", ["--set", "model.gate_target_weight=1.0"]),
-                        ("on-noisy", ["--set", "model.gate_target_weight=1.0", "--camera-noise-deg", "10"])):
+    for name, extra in (("off", []), *((k, ["--set", f"{k}={v}"]) for k, v in CHANGED.items()),
+                        ("noisy", ["--set", "model.gate_target_weight=1.0", "--camera-noise-deg", "10"])):
         assert train_main([*common, "--out", str(tmp_path / name), *extra]) == 0
         runs[name] = load_checkpoint(tmp_path / name / "checkpoints" / "last.ckpt").model
-    for k, v in runs["off"].items():
-        assert torch.equal(v, runs["on"][k]), k  # no noisy step: the term never acts
-    assert any(not torch.equal(v, runs["on-noisy"][k]) for k, v in runs["off"].items())
-    log = [json.loads(ln) for ln in (tmp_path / "on-noisy" / "metrics.jsonl").read_text().splitlines()]
+    for name in CHANGED:
+        for k, v in runs["off"].items():
+            assert torch.equal(v, runs[name][k]), (name, k)
+    assert any(not torch.equal(v, runs["noisy"][k]) for k, v in runs["off"].items())
+    log = [json.loads(ln) for ln in (tmp_path / "noisy" / "metrics.jsonl").read_text().splitlines()]
     assert all(rec["gate_target"] > 0 for rec in log)
     assert all("gate_target" not in json.loads(ln)
-               for ln in (tmp_path / "on" / "metrics.jsonl").read_text().splitlines())
+               for ln in (tmp_path / "model.gate_target_weight" / "metrics.jsonl").read_text().splitlines())

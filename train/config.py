@@ -34,6 +34,13 @@ LR_SCHEDULES = ("constant", "cosine")
 #: ``DataConfig.camera_noise_source_rays`` values: where the source-view rays of a noisy training step start.
 NOISE_SOURCE_RAYS = ("noisy", "exact")
 
+#: Settings that act only on the training steps with perturbed source cameras: a run without source-camera noise
+#: (``data.camera_noise_deg`` and ``data.camera_noise_translation`` 0) trains the same whatever their values (tested),
+#: so a variant of noise-aware training made of them shares its clean-trained model with the recipe it changes
+#: (``benchmarks/finetune_variants.py --noisy-variant``).
+NOISY_STEP_KEYS = ("data.camera_noise_ramp_steps", "data.camera_noise_fraction", "data.camera_noise_source_rays",
+                   "model.gate_target_weight", "model.gate_target_px")
+
 
 @dataclass
 class DataConfig:
