@@ -149,7 +149,11 @@ class ModelConfig:
     such points and the passes (``viewseg.model.losses.gate_target_loss``). A perturbed view's features are
     displaced by ``d_v``, and ``benchmarks/view_weights.py`` found no gate that learned to weigh such a view down
     unaided. It acts on no other step, so a clean-trained run is the same with it on or off. 0 = off (every
-    preset; not in the paper)."""
+    preset; not in the paper). Measured at 1 with the contrast pool, 300 fine-tuning steps on the quality
+    benchmark's seed-0 rooms (README, "Fine-tuning variants"): noise- minus clean-trained at 10 deg +0.24 [-0.27,
+    +0.67] and +0.23 [-0.29, +0.74] mIoU for two training seeds; the gates still do not weigh a perturbed view
+    down, and ``benchmarks/gate_probe.py`` found no gate head that learns the displacement from the views' states
+    when every view is perturbed."""
 
     gate_target_px: float = 4.0
     """The temperature of ``gate_target_weight``'s target, in pixels at the training resolution: views off by
