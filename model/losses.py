@@ -12,6 +12,10 @@ squared error; CE is the mean per-ray cross-entropy over the rays whose label is
 :data:`~viewseg.labelmaps.IGNORE_INDEX`. A batch whose rays are all ignored gives CE = 0 (the sum over no ray
 divided by max(count, 1)), never 0 / 0. Both are computed in float32 whatever the autocast dtype.
 Depth is not supervised unless ``depth_weight > 0`` (the paper: not supervised).
+
+On a batch with perturbed source cameras (noise-aware training), :func:`pair_loss` can add
+``gate_target_weight * L_gate``: the learned view gates' KL divergence from weights made of each view's
+displacement (:func:`gate_target_weights`, :func:`gate_target_loss`; not in the paper, off by default).
 """
 
 from __future__ import annotations
