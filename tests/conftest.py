@@ -1,6 +1,7 @@
 """Shared fixtures: small generated scenes written in Replica's format (session-wide, built once)."""
 
 import os
+from pathlib import Path
 
 import pytest
 
@@ -9,6 +10,18 @@ if os.environ.get("PYTEST_XDIST_WORKER"):
     # pytest-xdist (make test: one worker per core): one thread per worker and per training subprocess, before
     # torch is imported; two 2-thread workers on 2 cores took 1187 s instead of 1005 s (README, "Test suite")
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+def import_benchmark(monkeypatch, name: str, neighbours: tuple[str, ...] = ()):
+    """A script of ``benchmarks/`` imported as a module (fresh, with the neighbour modules it imports fresh too),
+    the folder on ``sys.path`` for the test only."""
+    import importlib
+    import sys
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    for module in (*neighbours, name):
+        sys.modules.pop(module, None)
+    return importlib.import_module(name)
 
 
 @pytest.fixture(scope="session")

@@ -1,24 +1,19 @@
 """benchmarks/finetune_variants.py at smoke size: the preset's and a variant's fine-tunings, rows and differences."""
 
-import importlib
 import json
 import shlex
 import shutil
-import sys
 from pathlib import Path
 
 import pytest
 import yaml
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import import_benchmark
 
 
 @pytest.fixture
 def variants(monkeypatch):
-    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))  # the script imports quality.py as its neighbour
-    for name in ("quality", "finetune_variants"):
-        sys.modules.pop(name, None)
-    return importlib.import_module("finetune_variants")
+    return import_benchmark(monkeypatch, "finetune_variants", ("quality",))
 
 
 def _cfg(run: Path) -> dict:

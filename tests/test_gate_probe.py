@@ -1,23 +1,16 @@
 """benchmarks/gate_probe.py: the references and a short probe of each head on the tiny dataset."""
 
-import importlib
-import sys
-from pathlib import Path
-
 import pytest
 import torch
 
 from viewseg.data.pairs import PairDataset, collate_pairs
 from viewseg.train.cli import main as train_main
-
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import import_benchmark
 
 
 @pytest.fixture
 def probe(monkeypatch):
-    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
-    sys.modules.pop("gate_probe", None)
-    return importlib.import_module("gate_probe")
+    return import_benchmark(monkeypatch, "gate_probe")
 
 
 def test_references(probe, tiny_dataset_dir):

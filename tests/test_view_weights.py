@@ -2,24 +2,18 @@
 
 from __future__ import annotations
 
-import importlib
 import re
-import sys
-from pathlib import Path
 
 import pytest
 import torch
 
 from viewseg.train.cli import main as train_main
-
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import import_benchmark
 
 
 @pytest.fixture
 def vw(monkeypatch):
-    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
-    sys.modules.pop("view_weights", None)
-    return importlib.import_module("view_weights")
+    return import_benchmark(monkeypatch, "view_weights")
 
 
 @pytest.fixture(scope="module")
