@@ -151,7 +151,9 @@ class ModelConfig:
     unaided. It acts on no other step, so a clean-trained run is the same with it on or off. 0 = off (every
     preset; not in the paper). Measured at 1 with the contrast pool, 300 fine-tuning steps on the quality
     benchmark's seed-0 rooms (README, "Fine-tuning variants"): noise- minus clean-trained at 10 deg +0.24 [-0.27,
-    +0.67] and +0.23 [-0.29, +0.74] mIoU for two training seeds; the gates still do not weigh a perturbed view
+    +0.67] and +0.23 [-0.29, +0.74] mIoU for two training seeds (noise-trained against the same recipe without
+    the term: +0.40 [-0.38, +1.35] and +1.31 [+0.87, +1.80], depth 2.9 and 3.6 cm better); the gates still do not
+    weigh a perturbed view
     down, and ``benchmarks/gate_probe.py`` found no gate head that learns the displacement from the views' states
     when every view is perturbed."""
 
