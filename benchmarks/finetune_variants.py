@@ -100,25 +100,25 @@ def markdown(found: list[dict], settings: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def run_variants(out: Path, b, base, preset: str, finetune_preset: str, variants: list[tuple[str, list[str]]],
+def run_variants(out: Path, b, base, preset: str, finetune_preset: str, variants: list[tuple],
                  log, device: str, num_resamples: int, seed: int, seeds: int = 1) -> tuple[list[dict], dict]:
     """Train and evaluate the preset's pair and each variant's (module docstring), with ``optim.seed`` 0 .. seeds-1
     (runs and rows of seed k > 0 suffixed ``-seed<k>``, the preset's as the benchmark's ``--train-seeds``); returns
-    the per-recipe results and what they were made from."""
+    the per-recipe results and what they were made from. ``variants``: ``(name, sets)``, or for a noisy variant
+    ``(name, sets, base)`` with ``base`` an earlier variant's name or None (the preset) and ``sets`` the base's
+    overrides followed by its own."""
     names = q.run_names(b, base, seeds)
     paths = {k: out / "runs" / v for k, v in names.items()}
     q.pretrain(out, b, preset, log, paths, device)
     tag = q.length_tags(b, base)[1]
     ev = q.Evaluator(out, b, paths, log, device)
     found, reference = [], None
-    given = {None: []}  # recipe -> its overrides
     for name, sets, *base in [(None, []), *variants]:
         clean_run, noise_run, clean, clean10, noise10 = recipe_rows(name)
         trained = ((clean_run, "0"), (noise_run, "10"))
-        if base:  # a --noisy-variant: BASE's clean-trained model and rows, BASE's overrides and its own
+        if base:  # a --noisy-variant: BASE's clean-trained model and rows; its sets hold BASE's overrides too
             clean_run, _, clean, clean10, _ = recipe_rows(base[0])
-            sets, trained = [*given[base[0]], *sets], ((noise_run, "10"),)
-        given[name] = sets
+            trained = ((noise_run, "10"),)
         res = {clean: [], clean10: [], noise10: []}  # row -> one EvalResult per training seed
         runs = {}
         for k in range(seeds):
@@ -185,9 +185,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--device", default="auto", help="auto (CUDA when there is one), cpu, cuda or cuda:N")
     ap.add_argument("--resamples", type=int, default=2000, help="bootstrap resamples per interval")
     args = ap.parse_args(argv)
-    from viewseg.core.config import ConfigError, apply_overrides
+    from viewseg.core.config import ConfigError, apply_overrides, parse_override
     from viewseg.model.runtime import DEVICE_NAMES, is_device_name
-    from viewseg.core.config import parse_override
     from viewseg.train.config import NOISY_STEP_KEYS, preset, validate
 
     if args.train_seeds < 1:
@@ -219,7 +218,8 @@ def main(argv: list[str] | None = None) -> int:
             if outside:
                 ap.error(f"--noisy-variant {name!r}: {outside} would change the clean-trained model too; it takes "
                          f"only settings that act on noisy steps alone: {list(NOISY_STEP_KEYS)} (else --variant)")
-            validate(apply_overrides(preset(args.finetune_preset), [*names.get(base, []), *sets]))
+            sets = [*names.get(base, []), *sets]  # BASE's overrides, then its own
+            validate(apply_overrides(preset(args.finetune_preset), sets))
         except ConfigError as e:
             ap.error(f"--noisy-variant {name!r}: {e}")
         slugs.add(slug(name))

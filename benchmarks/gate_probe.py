@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import datetime
+import math
 import os
 import platform
 import sys
@@ -47,19 +48,19 @@ def perturbed(batch, deg: float, seed: int, step: int, one_view: bool):
 def reference_kls(batch, temperature_px: float) -> tuple[float, float]:
     """KL of the target from equal weights over all V views, and over the views that see each point (the mean over
     the target's points)."""
-    from viewseg.model.losses import gate_target_weights
+    from viewseg.model.losses import gate_target_weights, target_kl
 
-    _, t, used = gate_target_weights(batch, temperature_px)  # (B, V, R), (B, R)
-    log_t = t.clamp_min(1e-30).log()
+    target = gate_target_weights(batch, temperature_px)
+    t = target.weights  # (B, V, R)
     seeing = (t > 0).sum(dim=1, keepdim=True).float()  # (B, 1, R)
-    out = []
-    for log_w in (torch.full_like(t, -torch.log(torch.tensor(float(t.shape[1]))).item()), -seeing.log()):
-        out.append(float(torch.where(t > 0, t * (log_t - log_w), torch.zeros_like(t)).sum(dim=1)[used].mean()))
-    return out[0], out[1]
+    return (float(target_kl(target, torch.full_like(t, -math.log(t.shape[1]))).mean()),
+            float(target_kl(target, (-seeing.log()).expand_as(t)).mean()))
 
 
 def mlp_heads(model) -> list[torch.nn.Parameter]:
     """Replace both passes' gate scores by fresh MLPs of (state, deviation); their parameters."""
+    from viewseg.model.mlp import view_deviation
+
     params = []
     for fine in (False, True):
         mlp = model.mlp(fine)
@@ -67,7 +68,7 @@ def mlp_heads(model) -> list[torch.nn.Parameter]:
         head = nn.Sequential(nn.Linear(2 * hidden, 128), nn.ReLU(), nn.Linear(128, 64), nn.ReLU(), nn.Linear(64, 1))
 
         def view_weights(h, dev, head=head):  # (B, V, N, hidden) -> (B, V, N, 1), as ResnetFC.view_weights
-            dev = (h - h.mean(dim=1, keepdim=True)).abs() if dev is None else dev
+            dev = view_deviation(h, h.mean(dim=1)) if dev is None else dev  # the learned pool passes None
             return torch.softmax(head(torch.cat([h, dev], dim=-1)), dim=1)
 
         mlp.view_weights = view_weights  # an instance attribute shadows the method
@@ -101,6 +102,8 @@ def main(argv: list[str] | None = None) -> int:
     from viewseg.eval.evaluate import load_model
     from viewseg.model.losses import gate_target_loss
 
+    from quality import command_line  # the neighbour script's shell-quoted form
+
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     model, cfg = load_model(args.run, "cpu", inference="exact")
@@ -133,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{torch.__version__}, {args.threads} threads; run {args.run}; head {args.head}; "
           f"{'view 0 alone' if args.one_view else 'every view'} perturbed by up to {args.noise_deg:g} deg; "
           f"target temperature {tau:g} px; {len(tests)} test pairs, {len(train)} training pairs; "
-          f"command: python benchmarks/gate_probe.py {' '.join(argv if argv is not None else sys.argv[1:])}\n")
+          f"command: {command_line('gate_probe.py', argv)}\n")
     print(f"references: equal weights for all views {sum(r[0] for r in refs) / len(refs):.4f}, for the views that "
           f"see the point (visibility alone) {sum(r[1] for r in refs) / len(refs):.4f}\n")
     print("| step | test KL | seconds |\n|---|---|---|")

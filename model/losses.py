@@ -170,18 +170,26 @@ def make_rays(batch) -> Rays:
     return Rays.cat(parts)
 
 
-def gate_target_weights(batch, temperature_px: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+@dataclass
+class GateTarget:
+    """The view gates' target at the true surface points of a batch's target rays (:func:`gate_target_weights`)."""
+
+    points: torch.Tensor
+    """(B, R, 3) world points ``origin + depth * dir`` (planar depth; meaningless where not ``used``)."""
+    viewdirs: torch.Tensor
+    """(B, R, 3) unit world directions of the target rays."""
+    weights: torch.Tensor
+    """(B, V, R) target weights, summing to 1 over V where ``used``; exactly 0 for the views that miss a point."""
+    used: torch.Tensor
+    """(B, R) bool: the ray hit something and at least two views see its point (one view has nothing to be
+    weighed against)."""
+
+
+def gate_target_weights(batch, temperature_px: float) -> GateTarget:
     """The view gates' target at the true surface points of the target rays of a batch with perturbed cameras
     (``src_c2w``) and true ones (``src_true_c2w``): ``softmax_v(-d_v / temperature_px)`` over the views whose image
     the point projects into with both cameras, ``d_v`` the distance (pixels at the training resolution) between
-    the two projections; 0 for the other views (``model.gate_target_weight``).
-
-    Returns:
-        points: (B, R, 3) world points ``origin + depth * dir`` (planar depth; meaningless where not ``used``).
-        target: (B, V, R) target weights, summing to 1 over V where ``used``.
-        used: (B, R) bool: the ray hit something and at least two views see its point (one view has nothing to
-        be weighed against).
-    """
+    the two projections; 0 for the other views (``model.gate_target_weight``)."""
     B, V, _, H, W = batch.src_rgb.shape
     origins, dirs = rays_for_pixels(batch.tgt_K, batch.tgt_c2w, batch.tgt_uv)  # (B, R, 3)
     points = origins + batch.tgt_depth[..., None] * dirs  # (B, R, 3): dirs have camera-frame z = 1
@@ -194,7 +202,14 @@ def gate_target_weights(batch, temperature_px: float) -> tuple[torch.Tensor, tor
     scores = torch.where(valid, -d / temperature_px, torch.full_like(d, -torch.inf))  # (B, V, R)
     used = (batch.tgt_depth > 0) & (valid.sum(dim=1) >= 2)  # (B, R)
     target = torch.softmax(torch.where(used[:, None], scores, torch.zeros_like(scores)), dim=1)  # (B, V, R)
-    return points, target, used  # target: exactly 0 for the views that miss a used point (exp(-inf))
+    return GateTarget(points, dirs / dirs.norm(dim=-1, keepdim=True), target, used)  # 0 where exp(-inf)
+
+
+def target_kl(target: GateTarget, log_weights: torch.Tensor) -> torch.Tensor:
+    """KL(target || weights) of each used point, (N_used,) float32, from the weights' logarithms (B, V, R)."""
+    t = target.weights
+    kl = torch.where(t > 0, t * (t.clamp_min(1e-30).log() - log_weights.float()), torch.zeros_like(t))  # (B, V, R)
+    return kl.sum(dim=1)[target.used]
 
 
 def gate_target_loss(model, feats, batch, temperature_px: float) -> torch.Tensor | None:
@@ -204,18 +219,14 @@ def gate_target_loss(model, feats, batch, temperature_px: float) -> torch.Tensor
     batch's sources."""
     if batch.src_true_c2w is None:
         return None
-    points, target, used = gate_target_weights(batch, temperature_px)  # (B, R, 3), (B, V, R), (B, R)
-    if not used.any():
-        return points.sum() * 0.0
-    _, dirs = rays_for_pixels(batch.tgt_K, batch.tgt_c2w, batch.tgt_uv)  # (B, R, 3)
-    viewdirs = dirs / dirs.norm(dim=-1, keepdim=True)  # (B, R, 3)
+    target = gate_target_weights(batch, temperature_px)
+    if not target.used.any():
+        return target.points.sum() * 0.0
     passes = (False, True) if model.cfg.n_fine > 0 else (False,)
     total = None
     for fine in passes:
-        w = model.gate_weights(feats, batch.src_K, batch.src_c2w, points, viewdirs, fine).float()  # (B, V, R)
-        kl = torch.where(target > 0, target * (target.clamp_min(1e-30).log() - w.clamp_min(1e-30).log()),
-                         torch.zeros_like(w)).sum(dim=1)  # (B, R)
-        term = kl[used].mean()
+        w = model.gate_weights(feats, batch.src_K, batch.src_c2w, target.points, target.viewdirs, fine)  # (B, V, R)
+        term = target_kl(target, w.float().clamp_min(1e-30).log()).mean()
         total = term if total is None else total + term
     return total / len(passes)
 

@@ -35,6 +35,12 @@ import torch.nn.functional as F
 from torch import nn
 
 
+def view_deviation(h_views: torch.Tensor, mean: torch.Tensor) -> torch.Tensor:
+    """Each view's state against the views' mean, per channel: ``|h_j - mean_j h_j|`` (B, V, N, hidden) from the
+    states (B, V, N, hidden) and their mean over V (B, N, hidden); 0 at V = 1."""
+    return (h_views - mean[:, None]).abs()
+
+
 def _kaiming(linear: nn.Linear) -> nn.Linear:
     nn.init.kaiming_normal_(linear.weight, a=0, mode="fan_in")
     nn.init.zeros_(linear.bias)
@@ -177,7 +183,7 @@ class ResnetFC(nn.Module):
         if self.skip_gate is None:
             raise ValueError("gate_weights needs learned view gates (semantic_skip_pool learned or contrast)")
         h, _ = self._before_meet(x, z_terms)  # (B, V, N, hidden)
-        dev = None if self.skip_contrast is None else (h - h.mean(dim=1, keepdim=True)).abs()  # as :meth:`_meet`
+        dev = None if self.skip_contrast is None else view_deviation(h, h.mean(dim=1))  # (B, V, N, hidden)
         return self.view_weights(h, dev)[..., 0]  # (B, V, N)
 
     def _meet(self, skip: torch.Tensor | None, h_views: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor]:
@@ -186,7 +192,7 @@ class ResnetFC(nn.Module):
         mean = h_views.mean(dim=1)  # (B, N, hidden)
         dev = None
         if self.lin_spread is not None or (skip is not None and self.skip_contrast is not None):
-            dev = (h_views - mean[:, None]).abs()  # (B, V, N, hidden): each view against the mean; 0 at V = 1
+            dev = view_deviation(h_views, mean)  # (B, V, N, hidden)
         return self._pool_skip(skip, h_views, dev), self._combine(mean, dev)
 
     def _pool_skip(self, skip: torch.Tensor | None, h_views: torch.Tensor,

@@ -45,7 +45,8 @@ def test_the_target_is_a_softmax_of_each_views_displacement(tiny_dataset_dir):
     """Against the numpy camera model, point by point: the ray's surface point, its projection into each view
     with the true and the perturbed camera, and softmax(-d / tau) over the views that see it both times."""
     b = noisy(batch(tiny_dataset_dir))
-    points, target, used = gate_target_weights(b, TAU)  # (B, R, 3), (B, V, R), (B, R)
+    t = gate_target_weights(b, TAU)
+    points, target, used = t.points, t.weights, t.used  # (B, R, 3), (B, V, R), (B, R)
     B, V, R = target.shape
     H, W = b.src_rgb.shape[-2:]
     checked = 0
@@ -78,7 +79,8 @@ def test_the_target_is_a_softmax_of_each_views_displacement(tiny_dataset_dir):
 def test_exact_cameras_have_no_term_and_a_small_noise_a_flat_target(tiny_dataset_dir):
     b = batch(tiny_dataset_dir)
     assert b.src_true_c2w is None and gate_target_loss(gated_model(), None, b, TAU) is None
-    _, flat, used = gate_target_weights(noisy(b, deg=1e-4), TAU)  # all views (almost) exact: equal weights
+    t = gate_target_weights(noisy(b, deg=1e-4), TAU)  # all views (almost) exact: equal weights
+    flat, used = t.weights, t.used
     assert used.any()
     for w in flat.permute(0, 2, 1)[used]:  # (V,) of a used point: 1/k for the k views that see it, 0 elsewhere
         k = int((w > 0).sum())
@@ -92,7 +94,8 @@ def test_the_loss_is_the_kl_divergence_from_the_target_to_the_pools_weights(tiny
     b = noisy(batch(tiny_dataset_dir))
     b = b._map(lambda t: t.double() if t.is_floating_point() else t)  # float64 end to end
     feats = m.encode(b.src_rgb)
-    points, target, used = gate_target_weights(b, TAU)
+    t = gate_target_weights(b, TAU)
+    points, target, used = t.points, t.weights, t.used
     _, dirs = rays_for_pixels(b.tgt_K, b.tgt_c2w, b.tgt_uv)
     viewdirs = dirs / dirs.norm(dim=-1, keepdim=True)
     want = 0.0
