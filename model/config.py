@@ -157,6 +157,16 @@ class ModelConfig:
     down, and ``benchmarks/gate_probe.py`` found no gate head that learns the displacement from the views' states
     when every view is perturbed."""
 
+    feature_blur: int = 0
+    """Let the implicit function read, besides each source view's feature at a point's projection, the mean of the
+    features around it: each pass's latent maps (the lin_z and semantic-skip projections of the features) are mixed,
+    per channel, with their mean over a ``feature_blur`` x ``feature_blur`` window of feature cells (odd, >= 3; a
+    cell is 4 px of the encoder input), by a learned weight that starts at 0 (``viewseg.model.feature_blur``). A
+    perturbed source camera displaces a point's projection (10 deg: up to 19 px at 128x96), and a point's features
+    cannot say by how much; the blurred features are a hedge that noise-aware training can learn to lean on. 0 =
+    off (every preset; not in the paper). A checkpoint without it (``--init-from``) loads with the mix at 0,
+    computing what the checkpoint did."""
+
     gate_target_px: float = 4.0
     """The temperature of ``gate_target_weight``'s target, in pixels at the training resolution: views off by
     this much more than another get e^-1 times its weight (4 px: one cell of the stride-4 feature maps)."""
@@ -201,6 +211,11 @@ class ModelConfig:
         if self.gate_target_weight > 0 and self.semantic_skip_pool == "mean":
             raise ValueError("gate_target_weight > 0 needs learned view gates (semantic_skip_pool learned or "
                              "contrast); the mean pool has none")
+        if self.feature_blur and (self.feature_blur < 3 or self.feature_blur % 2 == 0):
+            raise ValueError(f"feature_blur must be 0 (off) or an odd window >= 3 in feature cells, "
+                             f"got {self.feature_blur}")
+        if self.feature_blur and self.released_quirk:
+            raise ValueError("feature_blur needs released_quirk off (the released model has no such layer)")
         if not self.depth_weight >= 0:
             raise ValueError(f"depth_weight must be >= 0, got {self.depth_weight}")
 

@@ -12,6 +12,8 @@ Per source view j, for every point x (paper Sec. 3.2, supplementary):
     (semantic_skip) logits += mean_j lin_sem(phi_j(x))                    a 2D classifier on each view's feature
     (pool learned)  logits += sum_j softmax_j(skip_gate(h_j)) lin_sem(phi_j(x))    h_j: view j's state at the mean
     (pool contrast) the same, scores skip_gate(h_j) + skip_contrast(|h_j - mean_j h_j|)    view j against the others
+    (feature_blur)  every phi_j term read from the latent maps mixed per channel with a box-blurred copy
+                    (:mod:`viewseg.model.feature_blur`; applied by ViewSeg to the projected maps)
 
 Residual block: ``x + fc_1(relu(fc_0(relu(x))))`` with fc_1 zero-initialised (so each block starts as identity).
 
@@ -33,6 +35,8 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 from torch import nn
+
+from viewseg.model.feature_blur import LatentBlur
 
 
 def view_deviation(h_views: torch.Tensor, mean: torch.Tensor) -> torch.Tensor:
@@ -87,6 +91,7 @@ class ResnetFC(nn.Module):
         semantic_skip: bool = False,
         semantic_skip_pool: str = "mean",
         view_spread: bool = False,
+        feature_blur: int = 0,
     ):
         super().__init__()
         if semantic_skip and released_quirk:
@@ -131,6 +136,9 @@ class ResnetFC(nn.Module):
             self.skip_contrast = nn.Linear(hidden, 1)
             nn.init.zeros_(self.skip_contrast.weight)
             nn.init.zeros_(self.skip_contrast.bias)
+        if feature_blur and released_quirk:
+            raise ValueError("feature_blur is not part of the released model: it needs released_quirk=False")
+        self.latent_blur = LatentBlur(self.latent_dim, feature_blur) if feature_blur else None
 
     @property
     def skip_dim(self) -> int:

@@ -73,6 +73,7 @@ class ViewSeg(nn.Module, Method):
             semantic_skip=cfg.semantic_skip,
             semantic_skip_pool=cfg.semantic_skip_pool,
             view_spread=cfg.view_spread,
+            feature_blur=cfg.feature_blur,
         )
 
     def mlp(self, fine: bool) -> ResnetFC:
@@ -107,8 +108,12 @@ class ViewSeg(nn.Module, Method):
     # ------------------------------------------------------------------------------------------ point queries
     def _latent_map(self, feats: SourceFeatures, fine: bool) -> tuple[torch.Tensor, torch.Tensor]:
         """Apply a pass's stacked lin_z to the feature maps (see :mod:`viewseg.model.mlp`): (B, V, L, h, w), (L,)."""
-        weight, bias = self.mlp(fine).latent_projection()  # (L, C), (L,)
-        return torch.einsum("lc,bvchw->bvlhw", weight, feats.features), bias
+        mlp = self.mlp(fine)
+        weight, bias = mlp.latent_projection()  # (L, C), (L,)
+        maps = torch.einsum("lc,bvchw->bvlhw", weight, feats.features)  # (B, V, L, h, w)
+        if mlp.latent_blur is not None:
+            maps = mlp.latent_blur(maps)  # mixed with a box-blurred copy (model.feature_blur)
+        return maps, bias
 
     def _latent_maps(self, feats: SourceFeatures) -> _LatentMaps:
         """Both passes' projected maps, computed once per encoding (render_image reuses them over chunks)."""

@@ -1,5 +1,6 @@
 """Reference of :meth:`viewseg.model.ViewSeg.query_points`: per-view loops with explicit inverses and bilinear
-weights, lin_z applied to the sampled 256-d features directly (no projected maps)."""
+weights, lin_z applied to the sampled 256-d features directly (no projected maps); with ``model.feature_blur`` the
+features are box-blurred by explicit window loops first and the per-channel mix is applied to the terms."""
 
 from __future__ import annotations
 
@@ -10,6 +11,22 @@ from viewseg.model.types import PointOutputs, SourceFeatures
 from viewseg.model.viewseg import ViewSeg
 
 from tests.reference.projection import sample_features_reference
+
+
+def box_blur_reference(maps: torch.Tensor, kernel: int) -> torch.Tensor:
+    """(B, V, C, h, w) -> the mean over each cell's kernel x kernel window of the cells inside the map, by loops
+    over the window's offsets."""
+    h, w = maps.shape[-2:]
+    r = kernel // 2
+    total, count = torch.zeros_like(maps), torch.zeros(h, w, dtype=maps.dtype)
+    for dy in range(-r, r + 1):
+        for dx in range(-r, r + 1):
+            for i in range(h):
+                for j in range(w):
+                    if 0 <= i + dy < h and 0 <= j + dx < w:
+                        total[..., i, j] += maps[..., i + dy, j + dx]
+                        count[i, j] += 1
+    return total / count
 
 
 def query_points_reference(
@@ -44,5 +61,11 @@ def query_points_reference(
         enc.append(point_encoding(p_cam, d_cam, model.cfg.num_freqs))
     x = torch.stack(enc, dim=1)  # (B, V, R*S, d_in)
     mlp = model.mlp(fine)
-    rgb, sigma, logits = mlp(x, mlp.latent_terms(z))
+    terms = mlp.latent_terms(z)  # (B, V, R*S, L)
+    if mlp.latent_blur is not None:
+        blurred = box_blur_reference(feats.features, mlp.latent_blur.kernel)  # (B, V, C, h, w)
+        zb = sample_features_reference(blurred, pts, src_K, src_c2w, feats.image_size)  # (B, V, R*S, C)
+        # the mix of the terms; each term's bias is in both and cancels in the difference
+        terms = terms + mlp.latent_blur.weights() * (mlp.latent_terms(zb) - terms)
+    rgb, sigma, logits = mlp(x, terms)
     return PointOutputs(rgb.reshape(b, r, s, 3), sigma.reshape(b, r, s), logits.reshape(b, r, s, -1))
