@@ -165,7 +165,10 @@ class ModelConfig:
     perturbed source camera displaces a point's projection (10 deg: up to 19 px at 128x96), and a point's features
     cannot say by how much; the blurred features are a hedge that noise-aware training can learn to lean on. 0 =
     off (every preset; not in the paper). A checkpoint without it (``--init-from``) loads with the mix at 0,
-    computing what the checkpoint did."""
+    computing what the checkpoint did. Measured at 5, 300 fine-tuning steps on the quality benchmark's seed-0 rooms
+    (README, "Fine-tuning variants"): the noise-trained model learned the same small mix as the clean-trained one
+    (about +0.13 on the skip's channels), noise- minus clean-trained at 10 deg +0.00 [-0.85, +0.80] mIoU, and the
+    clean-trained model 0.86 mIoU [0.49, 1.26] below the preset's."""
 
     gate_target_px: float = 4.0
     """The temperature of ``gate_target_weight``'s target, in pixels at the training resolution: views off by
