@@ -165,7 +165,8 @@ class ResnetFC(nn.Module):
         return weight, bias
 
     def latent_terms(self, z: torch.Tensor) -> torch.Tensor:
-        """Direct form: (..., C) sampled features -> (..., latent_dim) = lin_z[i](z) for each i (summed if quirk)."""
+        """Direct form: (..., C) sampled features -> (..., latent_dim) = lin_z[i](z) for each i (summed if quirk).
+        Without ``latent_blur``'s mix, which needs the whole maps (``tests/reference/viewseg_query.py`` adds it)."""
         terms = [lin(z) for lin in self.lin_z]
         if self.released_quirk:
             return torch.stack(terms, dim=0).sum(0)

@@ -107,7 +107,8 @@ class ViewSeg(nn.Module, Method):
 
     # ------------------------------------------------------------------------------------------ point queries
     def _latent_map(self, feats: SourceFeatures, fine: bool) -> tuple[torch.Tensor, torch.Tensor]:
-        """Apply a pass's stacked lin_z to the feature maps (see :mod:`viewseg.model.mlp`): (B, V, L, h, w), (L,)."""
+        """Apply a pass's stacked lin_z to the feature maps (see :mod:`viewseg.model.mlp`), then with
+        ``model.feature_blur`` its blur mix (:mod:`viewseg.model.feature_blur`): (B, V, L, h, w), (L,)."""
         mlp = self.mlp(fine)
         weight, bias = mlp.latent_projection()  # (L, C), (L,)
         maps = torch.einsum("lc,bvchw->bvlhw", weight, feats.features)  # (B, V, L, h, w)
