@@ -2,13 +2,12 @@
 
 import pytest
 import torch
-import torch.nn.functional as F
 
 from viewseg.model import ModelConfig, ViewSeg
 from viewseg.model.feature_blur import MIX_GAIN, LatentBlur, box_blur
 
 from tests.reference.viewseg_query import box_blur_reference, query_points_reference
-from tests.test_model import finetune_into, randomise_blocks, source_rig, tiny_config
+from tests.test_model import finetune_into, point_query_inputs, randomise_blocks, tiny_config
 
 
 @pytest.mark.parametrize("kernel", [3, 5])
@@ -29,21 +28,13 @@ def _models(blur: int):
     return model, plain
 
 
-def _query_inputs(model):
-    K, c2w = source_rig(3, torch.float64)
-    feats = model.encode(torch.rand(1, 3, 3, 48, 64, dtype=torch.float64))
-    pts = torch.rand(1, 9, 5, 3, dtype=torch.float64) * torch.tensor([4.0, 6.0, 2.5]) - torch.tensor([2.0, -0.5, 0.0])
-    vd = F.normalize(torch.randn(1, 9, 3, dtype=torch.float64), dim=-1)
-    return feats, K[None], c2w[None], pts, vd
-
-
 def test_zero_mix_is_the_model_without_it_and_a_mix_equals_the_blurred_feature_reference():
     """At its start (mix 0) the model computes what the model without the option does, bit for bit. With a
     random mix the fast path (blurred projected maps) equals the reference (features blurred by window loops,
     sampled, projected, mixed per channel), and differs from the plain model."""
     model, plain = _models(5)
     torch.manual_seed(1)
-    args = _query_inputs(model)
+    args = point_query_inputs(model)
     for fine in (False, True):
         a, b = model.query_points(*args, fine=fine), plain.query_points(*args, fine=fine)
         for name in ("rgb", "sigma", "semantic_logits"):

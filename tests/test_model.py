@@ -361,6 +361,17 @@ def test_encode_shapes_and_image_size_check(tiny_model):
     torch.testing.assert_close(seen[0], (src[0] - mean[:, None, None]) / std[:, None, None])
 
 
+def point_query_inputs(model):
+    """:meth:`ViewSeg.query_points`' arguments for a float64 ``model``: three random 64x48 source views on
+    :func:`source_rig` (built in float64: rotations orthonormal to 1e-16), (1, 9, 5, 3) points in front of them and
+    unit view directions: (feats, src_K, src_c2w, points, viewdirs)."""
+    K, c2w = source_rig(3, torch.float64)
+    feats = model.encode(torch.rand(1, 3, 3, 48, 64, dtype=torch.float64))
+    pts = torch.rand(1, 9, 5, 3, dtype=torch.float64) * torch.tensor([4.0, 6.0, 2.5]) - torch.tensor([2.0, -0.5, 0.0])
+    vd = F.normalize(torch.randn(1, 9, 3, dtype=torch.float64), dim=-1)
+    return feats, K[None], c2w[None], pts, vd
+
+
 @pytest.mark.parametrize("quirk", [False, True])
 def test_fast_point_queries_equal_the_per_view_reference(quirk):
     """In float64: the 2^9 positional-encoding band turns float32 rounding of metre-scale coordinates into visible
@@ -368,13 +379,10 @@ def test_fast_point_queries_equal_the_per_view_reference(quirk):
     torch.manual_seed(0)
     model = ViewSeg(tiny_config(released_quirk=quirk)).double().eval()
     randomise_blocks(model)
-    K, c2w = source_rig(3, torch.float64)  # built in float64: rotations orthonormal to 1e-16
-    feats = model.encode(torch.rand(1, 3, 3, 48, 64, dtype=torch.float64))
-    pts = torch.rand(1, 9, 5, 3, dtype=torch.float64) * torch.tensor([4.0, 6.0, 2.5]) - torch.tensor([2.0, -0.5, 0.0])
-    vd = F.normalize(torch.randn(1, 9, 3, dtype=torch.float64), dim=-1)
+    args = point_query_inputs(model)
     for fine in (False, True):
-        fast = model.query_points(feats, K[None], c2w[None], pts, vd, fine=fine)
-        ref = query_points_reference(model, feats, K[None], c2w[None], pts, vd, fine=fine)
+        fast = model.query_points(*args, fine=fine)
+        ref = query_points_reference(model, *args, fine=fine)
         assert fast.rgb.shape == (1, 9, 5, 3) and fast.sigma.shape == (1, 9, 5)
         assert fast.semantic_logits.shape == (1, 9, 5, 5)
         assert fast.sigma.abs().max() > 0.1  # not a trivial comparison
