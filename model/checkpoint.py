@@ -266,7 +266,7 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
 
 #: Layers of the implicit function that start at zero, where the model computes what it did without them, so that
 #: ``--init-from`` a checkpoint that lacks them starts them there (:func:`load_for_finetune`).
-ZERO_START = ("skip_gate", "skip_contrast", "lin_spread", "latent_blur")
+ZERO_START = ("skip_gate", "skip_contrast", "lin_spread", "latent_blur", "lin_gravity")
 
 
 def is_zero_start(name: str) -> bool:
@@ -282,7 +282,8 @@ def load_for_finetune(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[s
     the model's) belong to the semantic head: they keep the model's fresh initialisation, and a message names
     them. So do the layers that start at zero (:data:`ZERO_START`: the semantic skip's view gates ``skip_gate`` of
     ``model.semantic_skip_pool=learned`` and ``skip_contrast`` of ``contrast``, the views' spread ``lin_spread`` of
-    ``model.view_spread``, the blur mix ``latent_blur`` of ``model.feature_blur``) missing from a checkpoint
+    ``model.view_spread``, the blur mix ``latent_blur`` of ``model.feature_blur``, the gravity cues' ``lin_gravity``
+    of ``model.gravity_cues``) missing from a checkpoint
     trained without them: at zero the model computes what such a checkpoint did.
     Any other shape mismatch, missing or unexpected parameter raises :class:`CheckpointError` naming it.
     """

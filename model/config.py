@@ -170,6 +170,17 @@ class ModelConfig:
     (about +0.13 on the skip's channels), noise- minus clean-trained at 10 deg +0.00 [-0.85, +0.80] mIoU, and the
     clean-trained model 0.86 mIoU [0.49, 1.26] below the preset's."""
 
+    gravity_cues: bool = False
+    """Give the implicit function, per source view, three cues that a perturbed source rotation leaves exact
+    (``viewseg.model.encoding.gravity_encoding``): the point's height above the view's camera centre, its
+    horizontal distance from it, and the world Z of the target ray's direction (the world is Z-up). The point
+    encoding in the camera's frame tilts with the camera; rotation noise (``viewseg.trajectories.noise``) moves
+    neither the centres nor the target ray. Clean training has no reason to prefer the exact cues over the
+    tilted frame, noise-aware training does, so this is a hedge noise-aware training can learn that clean training
+    does not. A zero-started linear layer (``lin_gravity``, 27 -> hidden) adds them to each view's first state; a
+    checkpoint without it (``--init-from``) loads with it at zero, computing what the checkpoint did. Off in
+    every preset (not in the paper)."""
+
     gate_target_px: float = 4.0
     """The temperature of ``gate_target_weight``'s target, in pixels at the training resolution: views off by
     this much more than another get e^-1 times its weight (4 px: one cell of the stride-4 feature maps)."""
@@ -219,6 +230,8 @@ class ModelConfig:
                              f"got {self.feature_blur}")
         if self.feature_blur and self.released_quirk:
             raise ValueError("feature_blur needs released_quirk off (the released model has no such layer)")
+        if self.gravity_cues and self.released_quirk:
+            raise ValueError("gravity_cues needs released_quirk off (the released model has no such layer)")
         if not self.depth_weight >= 0:
             raise ValueError(f"depth_weight must be >= 0, got {self.depth_weight}")
 

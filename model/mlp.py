@@ -3,6 +3,7 @@
 Per source view j, for every point x (paper Sec. 3.2, supplementary):
 
     h_j = lin_in(gamma(x_j), d_j)                        x_j, d_j: point and unit view direction in camera j's frame
+    (gravity_cues)  h_j += lin_gravity(g_j)               g_j: cues a rotated camera j leaves exact (encoding.py)
     for i < combine_layer:   h_j = block_i(h_j + lin_z[i](phi_j(x)))        phi_j: sampled 256-d feature
     h = mean_j h_j                                        (after block combine_layer - 1)
     (view_spread)   h += lin_spread(mean_j |h_j - mean_j h_j|)       how much the views disagree, per channel
@@ -92,6 +93,7 @@ class ResnetFC(nn.Module):
         semantic_skip_pool: str = "mean",
         view_spread: bool = False,
         feature_blur: int = 0,
+        d_gravity: int = 0,
     ):
         super().__init__()
         if semantic_skip and released_quirk:
@@ -139,6 +141,14 @@ class ResnetFC(nn.Module):
         if feature_blur and released_quirk:
             raise ValueError("feature_blur is not part of the released model: it needs released_quirk=False")
         self.latent_blur = LatentBlur(self.latent_dim, feature_blur) if feature_blur else None
+        if d_gravity and released_quirk:
+            raise ValueError("gravity cues are not part of the released model: they need released_quirk=False")
+        self.d_gravity = d_gravity
+        self.lin_gravity = None
+        if d_gravity:  # zero: the field starts as the one without the cues
+            self.lin_gravity = nn.Linear(d_gravity, hidden)
+            nn.init.zeros_(self.lin_gravity.weight)
+            nn.init.zeros_(self.lin_gravity.bias)
 
     @property
     def skip_dim(self) -> int:
@@ -174,10 +184,18 @@ class ResnetFC(nn.Module):
             terms.append(self.lin_sem(z))
         return torch.cat(terms, dim=-1)
 
+    def _lin_in(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, V, N, d_in + d_gravity) -> (B, V, N, hidden): lin_in of the point encoding, plus with the gravity
+        cues (their ``d_gravity`` channels last) lin_gravity of them."""
+        if self.lin_gravity is None:
+            return self.lin_in(x)
+        x, cues = x.split([x.shape[-1] - self.d_gravity, self.d_gravity], dim=-1)
+        return self.lin_in(x) + self.lin_gravity(cues)
+
     def _before_meet(self, x: torch.Tensor, z_terms: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
         """Each view's state where the views meet (B, V, N, hidden), after ``combine_layer`` trunk blocks, and its
         skip logits (B, V, N, K), or None without the semantic skip (:meth:`forward`'s arguments)."""
-        h = self.lin_in(x)  # (B, V, N, hidden)
+        h = self._lin_in(x)  # (B, V, N, hidden)
         skip = None
         if self.lin_sem is not None:
             z_terms, skip = z_terms.split([z_terms.shape[-1] - self.skip_dim, self.skip_dim], dim=-1)
@@ -235,7 +253,8 @@ class ResnetFC(nn.Module):
     def forward(self, x: torch.Tensor, z_terms: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """
         Args:
-            x: (B, V, N, d_in) point encodings in each source view's frame.
+            x: (B, V, N, d_in) point encodings in each source view's frame, with ``d_gravity`` channels of gravity
+                cues appended (:func:`viewseg.model.encoding.gravity_encoding`) when the field has them.
             z_terms: (B, V, N, latent_dim) latent terms (:meth:`latent_terms` or the sampled projected map + bias).
         Returns:
             rgb (B, N, 3) in [0, 1], sigma (B, N) >= 0, semantic logits (B, N, K).

@@ -15,7 +15,7 @@ from torch.profiler import record_function
 from viewseg.core.camera_torch import pixel_grid, rays_for_pixels, rotate_to_camera, world_to_camera
 from viewseg.model.config import ModelConfig
 from viewseg.model.encoder import FEATURE_STRIDE, SegmentationEncoder
-from viewseg.model.encoding import encoding_dim, point_encoding
+from viewseg.model.encoding import GRAVITY_DIM, encoding_dim, gravity_encoding, point_encoding
 from viewseg.model.inference import InferenceConfig, PassRunner, render_chunk
 from viewseg.model.method import Method, TargetPrediction
 from viewseg.model.mlp import ResnetFC
@@ -74,6 +74,7 @@ class ViewSeg(nn.Module, Method):
             semantic_skip_pool=cfg.semantic_skip_pool,
             view_spread=cfg.view_spread,
             feature_blur=cfg.feature_blur,
+            d_gravity=GRAVITY_DIM if cfg.gravity_cues else 0,
         )
 
     def mlp(self, fine: bool) -> ResnetFC:
@@ -134,8 +135,9 @@ class ViewSeg(nn.Module, Method):
     def _point_inputs(self, latent: tuple[torch.Tensor, torch.Tensor], feats: SourceFeatures, src_K: torch.Tensor,
                       src_c2w: torch.Tensor, points: torch.Tensor,
                       viewdirs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """The implicit function's inputs at points (B, R, S, 3): the point encodings (B, V, R*S, d_in) and the
-        sampled latent terms (B, V, R*S, L), in the dtype of the pass's maps ``latent``."""
+        """The implicit function's inputs at points (B, R, S, 3): the point encodings (B, V, R*S, d_in), with
+        ``model.gravity_cues`` the gravity cues appended, and the sampled latent terms (B, V, R*S, L), in the dtype
+        of the pass's maps ``latent``."""
         b, r, s, _ = points.shape
         maps, bias = latent
         with record_function("viewseg.feature_sampling"):
@@ -144,6 +146,8 @@ class ViewSeg(nn.Module, Method):
             z_terms = sample_features(maps, grid, valid, offset=bias)  # (B, V, R*S, L): lin_z terms incl. bias
         with record_function("viewseg.mlp"):
             x = self._encode_points(points_cam, viewdirs, src_c2w, s)  # (B, V, R*S, d_in)
+            if self.cfg.gravity_cues:  # appended: (B, V, R*S, d_in + GRAVITY_DIM)
+                x = torch.cat([x, gravity_encoding(points, viewdirs, src_c2w[:, :, :3, 3])], dim=-1)
         dtype = maps.dtype  # the MLP's (a bf16 copy gets bf16 maps, :mod:`viewseg.model.inference`)
         return x.to(dtype), z_terms.to(dtype)
 
