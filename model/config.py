@@ -177,8 +177,9 @@ class ModelConfig:
     encoding in the camera's frame tilts with the camera; rotation noise (``viewseg.trajectories.noise``) moves
     neither the centres nor the target ray. Clean training has no reason to prefer the exact cues over the
     tilted frame, noise-aware training does, so this is a hedge noise-aware training can learn that clean training
-    does not. A zero-started linear layer (``lin_gravity``, 27 -> hidden) adds them to each view's first state; a
-    checkpoint without it (``--init-from``) loads with it at zero, computing what the checkpoint did. Off in
+    does not. A linear layer (``lin_gravity``, 27 -> hidden, initialised as ``lin_in``) adds them to each view's
+    first state; a checkpoint without it (``--init-from``) loads with it at zero, computing what the checkpoint
+    did. Off in
     every preset (not in the paper)."""
 
     gate_target_px: float = 4.0

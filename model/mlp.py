@@ -145,10 +145,8 @@ class ResnetFC(nn.Module):
             raise ValueError("gravity cues are not part of the released model: they need released_quirk=False")
         self.d_gravity = d_gravity
         self.lin_gravity = None
-        if d_gravity:  # zero: the field starts as the one without the cues
-            self.lin_gravity = nn.Linear(d_gravity, hidden)
-            nn.init.zeros_(self.lin_gravity.weight)
-            nn.init.zeros_(self.lin_gravity.bias)
+        if d_gravity:  # an input layer as lin_in; zero when loaded from a checkpoint without it (ZERO_START)
+            self.lin_gravity = _kaiming(nn.Linear(d_gravity, hidden))
 
     @property
     def skip_dim(self) -> int:

@@ -42,6 +42,10 @@ def _models():
     randomise_blocks(model)
     plain = ViewSeg(tiny_config(semantic_skip=True)).double().eval()
     plain.load_state_dict({k: v for k, v in model.state_dict().items() if "lin_gravity" not in k})
+    with torch.no_grad():  # as loaded from a checkpoint without the cues (ZERO_START)
+        for mlp in (model.mlp_coarse, model.mlp_fine):
+            mlp.lin_gravity.weight.zero_()
+            mlp.lin_gravity.bias.zero_()
     return model, plain
 
 
