@@ -264,8 +264,9 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
 # ---------------------------------------------------------------------------------------------- fine-tuning
 
 
-#: Layers of the implicit function that start at zero, where the model computes what it did without them, so that
-#: ``--init-from`` a checkpoint that lacks them starts them there (:func:`load_for_finetune`).
+#: Layers of the implicit function at whose zero the model computes what it did without them (all but
+#: ``lin_gravity`` also start there in a fresh model), so that ``--init-from`` a checkpoint that lacks them starts
+#: them there (:func:`load_for_finetune`).
 ZERO_START = ("skip_gate", "skip_contrast", "lin_spread", "latent_blur", "lin_gravity")
 
 

@@ -179,8 +179,7 @@ class ModelConfig:
     tilted frame, noise-aware training does, so this is a hedge noise-aware training can learn that clean training
     does not. A linear layer (``lin_gravity``, 27 -> hidden, initialised as ``lin_in``) adds them to each view's
     first state; a checkpoint without it (``--init-from``) loads with it at zero, computing what the checkpoint
-    did. Off in
-    every preset (not in the paper)."""
+    did. Off in every preset (not in the paper)."""
 
     gate_target_px: float = 4.0
     """The temperature of ``gate_target_weight``'s target, in pixels at the training resolution: views off by

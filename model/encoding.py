@@ -63,6 +63,7 @@ def gravity_encoding(points: torch.Tensor, viewdirs: torch.Tensor, centres: torc
     """
     b, r, s, _ = points.shape
     offset = points.reshape(b, 1, r * s, 3) - centres[:, :, None]  # (B, V, R*S, 3)
-    up = viewdirs[:, None, :, None, 2:].expand(-1, offset.shape[1], -1, s, -1).reshape(b, -1, r * s, 1)  # (B, V, R*S, 1)
+    up = viewdirs[:, None, :, None, 2:].expand(-1, offset.shape[1], -1, s, -1)  # (B, V, R, S, 1)
+    up = up.reshape(b, -1, r * s, 1)  # (B, V, R*S, 1)
     cues = torch.cat([offset[..., 2:], offset[..., :2].norm(dim=-1, keepdim=True), up], dim=-1)  # (B, V, R*S, 3)
     return positional_encoding(cues, GRAVITY_FREQS)

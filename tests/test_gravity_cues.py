@@ -1,4 +1,4 @@
-"""model.gravity_cues: per source view, cues that a rotated camera leaves exact (viewseg.model.encoding.gravity_encoding)."""
+"""model.gravity_cues: per source view, cues that a rotated camera leaves exact (model.encoding.gravity_encoding)."""
 
 import pytest
 import torch
