@@ -6,8 +6,9 @@ import torch
 from viewseg.model import ModelConfig, ViewSeg
 from viewseg.model.feature_blur import MIX_GAIN, LatentBlur, box_blur
 
-from tests.reference.viewseg_query import box_blur_reference, query_points_reference
-from tests.test_model import finetune_into, point_query_inputs, randomise_blocks, tiny_config
+from tests.reference.viewseg_query import box_blur_reference
+from tests.test_model import (assert_reference_and_not_plain, finetune_into, point_query_inputs, randomise_blocks,
+                              tiny_config)
 
 
 @pytest.mark.parametrize("kernel", [3, 5])
@@ -42,14 +43,7 @@ def test_zero_mix_is_the_model_without_it_and_a_mix_equals_the_blurred_feature_r
     with torch.no_grad():
         for mlp in (model.mlp_coarse, model.mlp_fine):
             mlp.latent_blur.mix.uniform_(0.0, 1.5 / MIX_GAIN)  # effective mix in [0, 1.5]
-    for fine in (False, True):
-        fast = model.query_points(*args, fine=fine)
-        ref = query_points_reference(model, *args, fine=fine)
-        for name in ("rgb", "sigma", "semantic_logits"):
-            torch.testing.assert_close(getattr(fast, name), getattr(ref, name), atol=1e-9, rtol=1e-9)
-        plain_out = plain.query_points(*args, fine=fine)
-        assert (fast.semantic_logits - plain_out.semantic_logits).abs().max() > 1e-3
-        assert (fast.sigma - plain_out.sigma).abs().max() > 1e-4
+    assert_reference_and_not_plain(model, plain, args)
 
 
 def test_an_adam_step_moves_the_effective_mix_by_gain_times_lr():

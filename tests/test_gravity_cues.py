@@ -7,8 +7,9 @@ from viewseg.model import ModelConfig, ViewSeg
 from viewseg.model.encoding import GRAVITY_DIM, gravity_encoding, point_encoding
 from viewseg.trajectories.noise import CameraNoise, perturb_sources
 
-from tests.reference.viewseg_query import gravity_cues_reference, query_points_reference
-from tests.test_model import finetune_into, point_query_inputs, randomise_blocks, tiny_config
+from tests.reference.viewseg_query import gravity_cues_reference
+from tests.test_model import (assert_reference_and_not_plain, finetune_into, point_query_inputs, randomise_blocks,
+                              tiny_config)
 
 
 def test_the_cues_are_height_horizontal_distance_and_ray_z_and_a_rotation_noise_leaves_them_exact():
@@ -63,14 +64,7 @@ def test_zero_start_is_the_model_without_the_cues_and_trained_ones_equal_the_ref
     with torch.no_grad():
         for mlp in (model.mlp_coarse, model.mlp_fine):
             torch.nn.init.normal_(mlp.lin_gravity.weight, std=0.3)
-    for fine in (False, True):
-        fast = model.query_points(*args, fine=fine)
-        ref = query_points_reference(model, *args, fine=fine)
-        for name in ("rgb", "sigma", "semantic_logits"):
-            torch.testing.assert_close(getattr(fast, name), getattr(ref, name), atol=1e-9, rtol=1e-9)
-        plain_out = plain.query_points(*args, fine=fine)
-        assert (fast.semantic_logits - plain_out.semantic_logits).abs().max() > 1e-3
-        assert (fast.sigma - plain_out.sigma).abs().max() > 1e-4
+    assert_reference_and_not_plain(model, plain, args)
 
 
 def test_the_cues_get_a_gradient_in_training():

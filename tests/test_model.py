@@ -372,6 +372,20 @@ def point_query_inputs(model):
     return feats, K[None], c2w[None], pts, vd
 
 
+def assert_reference_and_not_plain(model, plain, args) -> None:
+    """For an option's float64 ``model`` with its layer set to non-zero weights: both passes' fast point queries
+    (``args``: :func:`point_query_inputs`) equal the per-view reference to 1e-9 and differ from ``plain``, the
+    model without the option (same other weights), in logits and densities."""
+    for fine in (False, True):
+        fast = model.query_points(*args, fine=fine)
+        ref = query_points_reference(model, *args, fine=fine)
+        for name in ("rgb", "sigma", "semantic_logits"):
+            torch.testing.assert_close(getattr(fast, name), getattr(ref, name), atol=1e-9, rtol=1e-9)
+        plain_out = plain.query_points(*args, fine=fine)
+        assert (fast.semantic_logits - plain_out.semantic_logits).abs().max() > 1e-3
+        assert (fast.sigma - plain_out.sigma).abs().max() > 1e-4
+
+
 @pytest.mark.parametrize("quirk", [False, True])
 def test_fast_point_queries_equal_the_per_view_reference(quirk):
     """In float64: the 2^9 positional-encoding band turns float32 rounding of metre-scale coordinates into visible
