@@ -3,6 +3,7 @@
 import pytest
 import torch
 
+from viewseg.core.camera_torch import world_to_camera
 from viewseg.model import ModelConfig, ViewSeg
 from viewseg.model.encoding import GRAVITY_DIM, gravity_encoding, point_encoding
 from viewseg.trajectories.noise import CameraNoise, perturb_sources
@@ -32,8 +33,8 @@ def test_the_cues_are_height_horizontal_distance_and_ray_z_and_a_rotation_noise_
     for j in range(c2w.shape[1]):
         ref = gravity_cues_reference(torch.linalg.inv(c2w[:, j]), points.reshape(1, -1, 3), viewdirs, points.shape[2])
         torch.testing.assert_close(exact[:, j], ref, atol=1e-12, rtol=1e-12)
-    cam = torch.einsum("vij,nj->vni", torch.linalg.inv(noisy[0])[:, :3, :3], points.reshape(-1, 3))
-    cam_exact = torch.einsum("vij,nj->vni", torch.linalg.inv(c2w[0])[:, :3, :3], points.reshape(-1, 3))
+    cam = world_to_camera(points.reshape(1, 1, -1, 3), noisy)  # (1, V, R*S, 3)
+    cam_exact = world_to_camera(points.reshape(1, 1, -1, 3), c2w)
     assert (point_encoding(cam, None, 2) - point_encoding(cam_exact, None, 2)).abs().max() > 0.1
 
 
