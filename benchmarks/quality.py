@@ -55,6 +55,7 @@ import shlex
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -265,13 +266,14 @@ def default_finetune_preset(preset: str) -> str:
     return f"{preset}-finetune" if f"{preset}-finetune" in PRESETS else preset
 
 
-def pretrain(out: Path, b: Budget, preset: str, log, paths: dict[str, Path], device: str = "auto") -> None:
-    """The 2D network, then ViewSeg pre-trained with ``preset`` (encoder from the 2D network) into
-    ``paths["pretrain"]`` (both resumable)."""
+def pretrain(out: Path, b: Budget, preset: str, log, paths: dict[str, Path], device: str = "auto",
+             sets: Sequence[str] = ()) -> None:
+    """The 2D network, then ViewSeg pre-trained with ``preset`` and the ``--set`` overrides ``sets`` (encoder from
+    the 2D network) into ``paths["pretrain"]`` (both resumable)."""
     train_seg2d(out, b, preset, log, device)
     _run([_bin("viewseg-train"), "--data", str(out / "dataset"), *_common(device), "--preset", preset, "--scenes",
           *_rooms(out, b)[0], "--out", str(paths["pretrain"]), "--steps", str(b.pretrain_steps),
-          "--init-encoder-from", str(paths["seg2d"])], log, out,
+          "--init-encoder-from", str(paths["seg2d"]), *(x for kv in sets for x in ("--set", kv))], log, out,
          "pre-training" + ("" if paths["pretrain"].name == "pretrain" else f" {paths['pretrain'].name}"))
 
 

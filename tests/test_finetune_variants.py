@@ -104,6 +104,41 @@ def test_a_noisy_variant_trains_only_its_noise_run(variants, quality_smoke_dir, 
     assert "(noise-trained only; clean-trained: spread's)" in (out / "variants.md").read_text()
 
 
+def test_a_pretrain_variant_has_its_own_pretraining(variants, quality_smoke_dir, tmp_path, capsys):
+    """--pretrain-variant: the benchmark's pre-training with the overrides into runs/pretrain-<slug>, both of its
+    fine-tunings (and those of a --noisy-variant of it) from there; the preset's still from runs/pretrain."""
+    from conftest import QUALITY_SMOKE_ARGS
+
+    out = tmp_path / "q"
+    shutil.copytree(quality_smoke_dir, out)
+    argv = [*QUALITY_SMOKE_ARGS, "--out", str(out), "--pretrain-variant", "Gravity pre", "model.gravity_cues=true",
+            "--noisy-variant", "half", "Gravity pre", "data.camera_noise_fraction=0.5"]
+    assert variants.main(argv) == 0
+    runs = out / "runs"
+    own, benchmark = _cfg(runs / "pretrain-gravity-pre"), _cfg(runs / "pretrain")
+    assert own["model"]["gravity_cues"] is True and benchmark["model"]["gravity_cues"] is False
+    assert own["optim"]["steps"] == benchmark["optim"]["steps"] and own["preset"] == benchmark["preset"]
+    assert own["init_encoder_from"] == benchmark["init_encoder_from"]
+    for run in ("variant-gravity-pre", "variant-gravity-pre-noise10", "variant-half-noise10"):
+        assert _cfg(runs / run)["model"]["gravity_cues"] is True, run
+    inits = {}  # fine-tuning run -> the --init-from of its command, as the log shows it
+    for line in capsys.readouterr().out.splitlines():
+        if "--init-from" in line:
+            words = line.split()
+            inits[Path(words[words.index("--out") + 1]).name] = Path(words[words.index("--init-from") + 1]).name
+    assert inits == {"finetune": "pretrain", "finetune-noise10": "pretrain",  # the preset's (resumed, done)
+                     "variant-gravity-pre": "pretrain-gravity-pre", "variant-gravity-pre-noise10":
+                     "pretrain-gravity-pre", "variant-half-noise10": "pretrain-gravity-pre"}
+    doc = json.loads((out / "variants.json").read_text())
+    preset_entry, pre, half = doc["recipes"]
+    assert preset_entry["pretrain_run"] == doc["settings"]["pretrain_run"] == "runs/pretrain"
+    assert pre["pretrain_run"] == half["pretrain_run"] == "runs/pretrain-gravity-pre"
+    assert half["sets"] == ["model.gravity_cues=true", "data.camera_noise_fraction=0.5"]
+    assert half["clean_from"] == "Gravity pre"
+    md = (out / "variants.md").read_text()
+    assert md.count("(from its own pre-training, `runs/pretrain-gravity-pre`)") == 2
+
+
 def meta_miou(out: Path, row: str) -> float:
     return json.loads((out / "eval" / f"{row}.json").read_text())["semantic"]["miou"]
 
@@ -120,6 +155,10 @@ def meta_miou(out: Path, row: str) -> float:
     (["--noisy-variant", "b", "preset"], "at least one KEY=VALUE"),
     (["--noisy-variant", "b", "preset", "model.view_spread=true"], "would change the clean-trained model too"),
     (["--noisy-variant", "b", "preset", "data.camera_noise_fraction=2"], "--noisy-variant 'b': "),
+    (["--pretrain-variant", "a"], "at least one KEY=VALUE"),
+    (["--variant", "a", "model.view_spread=true", "--pretrain-variant", "A", "model.gravity_cues=true"],
+     "a name of its own"),
+    (["--pretrain-variant", "a", "model.nope=1"], "--pretrain-variant 'a': "),
 ])
 def test_variants_reject_bad_arguments(variants, capsys, extra, message):
     with pytest.raises(SystemExit) as e:
