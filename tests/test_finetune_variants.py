@@ -20,6 +20,17 @@ def _cfg(run: Path) -> dict:
     return yaml.safe_load((run / "config.yaml").read_text())
 
 
+def _variants_in_copy(variants, smoke: Path, tmp_path: Path, *extra: str) -> Path:
+    """Run the command with the smoke benchmark's arguments and ``extra`` in a copy of its folder (its data, runs and
+    rows reused); returns the copy."""
+    from conftest import QUALITY_SMOKE_ARGS
+
+    out = tmp_path / "q"
+    shutil.copytree(smoke, out)
+    assert variants.main([*QUALITY_SMOKE_ARGS, "--out", str(out), *extra]) == 0
+    return out
+
+
 def test_variants_smoke(variants, quality_smoke_dir, tmp_path):
     """Two training seeds of the preset and a variant in one invocation (each fine-tuning a subprocess), in a copy
     of the smoke benchmark's folder (its data, runs and rows reused) whose preset row ``finetuned`` was deleted, as
@@ -83,13 +94,8 @@ def test_variants_smoke(variants, quality_smoke_dir, tmp_path):
 def test_a_noisy_variant_trains_only_its_noise_run(variants, quality_smoke_dir, tmp_path):
     """--noisy-variant: one fine-tuning (the base recipe's overrides and its own, with noise); its clean-trained
     rows are the base's, and its finding 2 compares its noise-trained model with the base's clean-trained one."""
-    from conftest import QUALITY_SMOKE_ARGS
-
-    out = tmp_path / "q"
-    shutil.copytree(quality_smoke_dir, out)
-    argv = [*QUALITY_SMOKE_ARGS, "--out", str(out), "--variant", "spread", "model.view_spread=true",
-            "--noisy-variant", "half noise", "spread", "data.camera_noise_fraction=0.5"]
-    assert variants.main(argv) == 0
+    out = _variants_in_copy(variants, quality_smoke_dir, tmp_path, "--variant", "spread", "model.view_spread=true",
+                            "--noisy-variant", "half noise", "spread", "data.camera_noise_fraction=0.5")
     runs = out / "runs"
     cfg = _cfg(runs / "variant-half-noise-noise10")
     assert cfg["data"]["camera_noise_fraction"] == 0.5 and cfg["model"]["view_spread"] is True
@@ -107,13 +113,9 @@ def test_a_noisy_variant_trains_only_its_noise_run(variants, quality_smoke_dir, 
 def test_a_pretrain_variant_has_its_own_pretraining(variants, quality_smoke_dir, tmp_path, capsys):
     """--pretrain-variant: the benchmark's pre-training with the overrides into runs/pretrain-<slug>, both of its
     fine-tunings (and those of a --noisy-variant of it) from there; the preset's still from runs/pretrain."""
-    from conftest import QUALITY_SMOKE_ARGS
-
-    out = tmp_path / "q"
-    shutil.copytree(quality_smoke_dir, out)
-    argv = [*QUALITY_SMOKE_ARGS, "--out", str(out), "--pretrain-variant", "Gravity pre", "model.gravity_cues=true",
-            "--noisy-variant", "half", "Gravity pre", "data.camera_noise_fraction=0.5"]
-    assert variants.main(argv) == 0
+    out = _variants_in_copy(variants, quality_smoke_dir, tmp_path, "--pretrain-variant", "Gravity pre",
+                            "model.gravity_cues=true", "--noisy-variant", "half", "Gravity pre",
+                            "data.camera_noise_fraction=0.5")
     runs = out / "runs"
     own, benchmark = _cfg(runs / "pretrain-gravity-pre"), _cfg(runs / "pretrain")
     assert own["model"]["gravity_cues"] is True and benchmark["model"]["gravity_cues"] is False
