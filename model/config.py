@@ -181,9 +181,10 @@ class ModelConfig:
     first state; a checkpoint without it (``--init-from``) loads with it at zero, computing what the checkpoint
     did. Off in every preset (not in the paper). Measured at 300 fine-tuning steps on the quality benchmark's
     seed-0 rooms (README, "Fine-tuning variants"): turned on from pre-training, noise- minus clean-trained at 10 deg
-    +0.59 [+0.09, +1.08] mIoU with one training seed and -0.32 [-0.71, +0.04] with another (+0.13 [-1.14, +1.52]
-    over both), the clean-trained models 22.34 and 19.56 mIoU (the preset's 19.54, one seed); turned on only for
-    fine-tuning (loaded at zero) the layer hardly moves and the recipe is the preset's."""
+    +0.59 [+0.09, +1.08], -0.32 [-0.71, +0.04] and +0.25 [-0.16, +0.66] mIoU with three training seeds (+0.17
+    [-0.94, +1.26] over them), the clean-trained models 22.34, 19.56 and 23.02 mIoU (the preset's of the same
+    seeds 19.54, 17.71 and 21.17); turned on only for fine-tuning (loaded at zero) the layer hardly moves and the
+    recipe is the preset's."""
 
     gate_target_px: float = 4.0
     """The temperature of ``gate_target_weight``'s target, in pixels at the training resolution: views off by
