@@ -120,7 +120,7 @@ def markdown(found: list[dict], settings: dict) -> str:
         sets = " ".join(f["sets"]) or "(the preset)"
         if f.get("clean_from"):
             sets += f" (noise-trained only; clean-trained: {f['clean_from']}'s)"
-        if f.get("pretrain_run", settings["pretrain_run"]) != settings["pretrain_run"]:
+        if f["pretrain_run"] != settings["pretrain_run"]:
             sets += f" (from its own pre-training, `{f['pretrain_run']}`)"
         lines.append(f"| {f['recipe']} | {sets} | {rows} | "
                      f"{_cell(f['noise_vs_clean'])} | {'yes' if f['noise_vs_clean']['excludes_zero'] else 'no'} | "
@@ -139,13 +139,15 @@ def run_variants(out: Path, b, base, preset: str, finetune_preset: str, variants
     q.pretrain(out, b, preset, log, paths, device)
     ptag, tag = q.length_tags(b, base)
     ev = q.Evaluator(out, b, paths, log, device)
-    found, reference = [], None
+    found, reference, pretrained = [], None, {paths["pretrain"]}
     for recipe in [Recipe(None), *variants]:
         name, sets, noisy_of = recipe.name, recipe.sets, recipe.noisy_of
         init = paths["pretrain"]
         if recipe.pretrain_name is not None:  # its own pre-training, the benchmark's with its overrides
             init = out / "runs" / pretrain_run(recipe.pretrain_name, ptag)
-            q.pretrain(out, b, preset, log, {**paths, "pretrain": init}, device, recipe.pretrain_sets)
+            if init not in pretrained:  # once, also when a --noisy-variant of it shares it
+                q.pretrain(out, b, preset, log, {**paths, "pretrain": init}, device, recipe.pretrain_sets)
+                pretrained.add(init)
         clean_run, noise_run, clean, clean10, noise10 = recipe_rows(name)
         trained = ((clean_run, "0"), (noise_run, "10"))
         if noisy_of:  # a --noisy-variant: BASE's clean-trained model and rows; its sets hold BASE's overrides too

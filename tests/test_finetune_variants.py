@@ -123,14 +123,16 @@ def test_a_pretrain_variant_has_its_own_pretraining(variants, quality_smoke_dir,
     assert own["init_encoder_from"] == benchmark["init_encoder_from"]
     for run in ("variant-gravity-pre", "variant-gravity-pre-noise10", "variant-half-noise10"):
         assert _cfg(runs / run)["model"]["gravity_cues"] is True, run
-    inits = {}  # fine-tuning run -> the --init-from of its command, as the log shows it
+    inits, own_pretrainings = {}, 0  # fine-tuning run -> the --init-from of its command, as the log shows it
     for line in capsys.readouterr().out.splitlines():
+        own_pretrainings += line.startswith("[variants") and f"--out {runs / 'pretrain-gravity-pre'} " in line
         if "--init-from" in line:
             words = line.split()
             inits[Path(words[words.index("--out") + 1]).name] = Path(words[words.index("--init-from") + 1]).name
     assert inits == {"finetune": "pretrain", "finetune-noise10": "pretrain",  # the preset's (resumed, done)
                      "variant-gravity-pre": "pretrain-gravity-pre", "variant-gravity-pre-noise10":
                      "pretrain-gravity-pre", "variant-half-noise10": "pretrain-gravity-pre"}
+    assert own_pretrainings == 1  # run (or resumed) once, though the noisy variant starts from it too
     doc = json.loads((out / "variants.json").read_text())
     preset_entry, pre, half = doc["recipes"]
     assert preset_entry["pretrain_run"] == doc["settings"]["pretrain_run"] == "runs/pretrain"
