@@ -35,6 +35,9 @@ import yaml
 
 _GIVEN = "_config_options_given"
 """Namespace attribute where generated options record ``{dest: keys}`` when given on the command line."""
+_SET_KEYS = "_config_set_keys"
+"""Namespace attribute (a parser default) holding the keys ``--set`` may name, when :func:`add_set_arguments` was
+given some."""
 
 
 class ConfigError(ValueError):
@@ -130,11 +133,12 @@ def _get(cfg, key: str):
     return cfg
 
 
-def describe_config(cfg) -> str:
-    """One paragraph per config key: ``key = value  (type)`` (plus the choices) and its docstring."""
+def describe_config(cfg, keys: Sequence[str] | None = None) -> str:
+    """One paragraph per config key (``keys``, default all): ``key = value  (type)`` (plus the choices) and its
+    docstring."""
     docs = field_docs(type(cfg))
     out = []
-    for key in config_keys(type(cfg)):
+    for key in config_keys(type(cfg)) if keys is None else keys:
         owner, name = _resolve(type(cfg), key)
         tp = str(_hints(owner)[name]).replace("typing.", "").replace("<class '", "").replace("'>", "")
         if (choices := _choices(owner, name)) is not None:
@@ -215,8 +219,11 @@ def build_dataclass(cls, values: dict, prefix: str = ""):
     kwargs = {k: coerce(v, hints[k], where + k) for k, v in values.items()}
     for k, v in kwargs.items():
         choices = None if dataclasses.is_dataclass(hints[k]) else _choices(cls, k)
-        if choices is not None and v is not None and v not in choices:
-            raise ConfigError(f"{where + k}: {v!r} is not one of {', '.join(map(str, choices))}")
+        if choices is None or v is None:
+            continue
+        for x in v if isinstance(v, list) else [v]:  # a list field: each element
+            if x not in choices:
+                raise ConfigError(f"{where + k}: {x!r} is not one of {', '.join(map(str, choices))}")
     try:
         return cls(**kwargs)
     except (TypeError, ValueError) as e:
@@ -276,13 +283,15 @@ def _with_values(cfg, values: Mapping[str, Any]):
     return config_from_dict(type(cfg), d)
 
 
-def apply_overrides(cfg, overrides: Sequence[str]):
+def apply_overrides(cfg, overrides: Sequence[str], keys: Sequence[str] | None = None):
     """A copy of ``cfg`` with ``KEY=VALUE`` overrides applied in order (keys dotted from ``type(cfg)``); VALUE is
-    read as YAML (``null``, ``true``, ``[a, b]``) and type-checked against the field. Unknown keys raise
-    ConfigError listing the valid keys."""
+    read as YAML (``null``, ``true``, ``[a, b]``) and type-checked against the field. Unknown keys (with ``keys``:
+    keys not among them) raise ConfigError listing the valid keys."""
     values: dict[str, Any] = {}
     for text in overrides:
         key, raw = parse_override(text)
+        if keys is not None and key not in keys:
+            raise ConfigError(f"unknown config key {key!r}; valid keys: {', '.join(keys)}")
         owner, name = _resolve(type(cfg), key)
         values[key] = _parse_value(raw, _hints(owner)[name], key)
     return _with_values(cfg, values)
@@ -298,8 +307,13 @@ class _ConfigOption(argparse.Action):
         self.keys = keys
         super().__init__(option_strings, dest, **kwargs)
 
+    def format_usage(self) -> str:
+        return " | ".join(self.option_strings)  # one name, or a --x | --no-x pair
+
     def __call__(self, parser, namespace, values, option_string=None):
-        setattr(namespace, self.dest, self.const if self.nargs == 0 else values)
+        if self.nargs == 0:
+            values = self.const if len(self.option_strings) == 1 else not option_string.startswith("--no-")
+        setattr(namespace, self.dest, values)
         given = dict(getattr(namespace, _GIVEN, {}))
         given[self.dest] = self.keys
         setattr(namespace, _GIVEN, given)
@@ -318,7 +332,8 @@ def add_config_arguments(parser: argparse.ArgumentParser, cfg_cls, flags: Mappin
     Everything else comes from the field (the first key's): the help is its docstring, the default its value in
     ``defaults`` (an instance; default ``cfg_cls()``), the choices its ``Literal`` / ``metadata["choices"]``;
     ``int``/``float``/``str`` (also ``X | None``) take one value parsed as that type, ``list[X]`` one or more, and
-    ``bool`` is a switch that sets the opposite of the default (name it ``--x`` or ``--no-x`` accordingly).
+    ``bool`` is a switch that sets the opposite of the default (name it ``--x`` or ``--no-x`` accordingly), or,
+    named ``--[no-]x``, the pair ``--x`` (true) / ``--no-x`` (false).
     ``required`` lists options that must be given. The parsed value sits at ``args.<dest>`` (argparse's dest from
     the name); :func:`config_from_args` applies the options given onto a config.
     """
@@ -331,10 +346,12 @@ def add_config_arguments(parser: argparse.ArgumentParser, cfg_cls, flags: Mappin
         doc = docs[keys[0]] + (f" (sets {' and '.join(keys)})" if len(keys) > 1 else "")
         kwargs: dict[str, Any] = {"help": _plain(doc).replace("%", "%%"), "default": _get(defaults, keys[0]),
                                   "keys": keys}
-        if "metavar" in meta:
-            kwargs["metavar"] = meta["metavar"]
         if (choices := _choices(owner, fname)) is not None:
             kwargs["choices"] = choices
+        if "metavar" in meta:
+            kwargs["metavar"] = meta["metavar"]
+            if choices is not None:  # argparse shows them in place of the metavar only
+                kwargs["help"] += f" (choices: {', '.join(map(str, choices))})"
         inner = [t for t in typing.get_args(tp) if t is not type(None)] if _is_union(tp) else [tp]
         if len(inner) != 1:
             raise TypeError(f"{name}: no command-line option for field {keys[0]} of type {_type_name(tp)}")
@@ -349,29 +366,39 @@ def add_config_arguments(parser: argparse.ArgumentParser, cfg_cls, flags: Mappin
             kwargs["type"] = inner
         else:
             raise TypeError(f"{name}: no command-line option for field {keys[0]} of type {_type_name(tp)}")
+        names = [name]
+        if name.startswith("--[no-]"):
+            if inner is not bool:
+                raise TypeError(f"{name}: only a bool field has a --[no-] pair of options")
+            names = ["--" + name[7:], "--no-" + name[7:]]
         if name.startswith("-"):
             kwargs["required"] = name in required
-        parser.add_argument(name, action=_ConfigOption, **kwargs)
+        parser.add_argument(*names, action=_ConfigOption, **kwargs)
 
 
 class _DescribeConfig(argparse.Action):
     """``--help-config`` of a command with fixed defaults: print :func:`describe_config` and exit (as ``--help``)."""
 
-    def __init__(self, option_strings, dest, defaults=None, **kwargs):
-        self.defaults = defaults
+    def __init__(self, option_strings, dest, defaults=None, keys=None, **kwargs):
+        self.defaults, self.keys = defaults, keys
         super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
 
     def __call__(self, parser, namespace, values, option_string=None):
-        print(describe_config(self.defaults))
+        print(describe_config(self.defaults, self.keys))
         parser.exit()
 
 
-def add_set_arguments(parser: argparse.ArgumentParser, example: str, defaults=None) -> None:
+def add_set_arguments(parser: argparse.ArgumentParser, example: str, defaults=None,
+                      keys: Sequence[str] | None = None) -> None:
     """Add ``--set KEY=VALUE`` (repeatable, into ``args.overrides``; absent when not given) and ``--help-config``.
 
     With ``defaults`` (a config instance), ``--help-config`` prints :func:`describe_config` of it and exits at
     once; without, it is a switch (``args.help_config``) for a command whose defaults depend on other options
-    (e.g. a preset)."""
+    (e.g. a preset). ``keys`` limits ``--set`` and ``--help-config`` to these keys (a command that uses only some
+    fields of a shared config); :func:`config_from_args` refuses the others."""
+    if keys is not None:
+        keys = tuple(keys)
+        parser.set_defaults(**{_SET_KEYS: keys})
     parser.add_argument("--set", dest="overrides", action="append", default=argparse.SUPPRESS, metavar="KEY=VALUE",
                         help=f"override one config value, e.g. --set {example}; VALUE is YAML (null, true, [a, b]) "
                              "and checked against the field's type; repeatable; applied after every other option")
@@ -379,12 +406,13 @@ def add_set_arguments(parser: argparse.ArgumentParser, example: str, defaults=No
     if defaults is None:
         parser.add_argument("--help-config", action="store_true", help=help_config)
     else:
-        parser.add_argument("--help-config", action=_DescribeConfig, defaults=defaults, help=help_config)
+        parser.add_argument("--help-config", action=_DescribeConfig, defaults=defaults, keys=keys, help=help_config)
 
 
 def config_from_args(cfg, args: argparse.Namespace):
     """A checked copy of ``cfg`` with the generated options given on the command line (:func:`add_config_arguments`)
-    applied, then every ``--set`` (:func:`add_set_arguments`); options not given leave ``cfg`` as it is."""
+    applied, then every ``--set`` (:func:`add_set_arguments`, within its ``keys``); options not given leave
+    ``cfg`` as it is."""
     given = getattr(args, _GIVEN, {})
     cfg = _with_values(cfg, {key: getattr(args, dest) for dest, keys in given.items() for key in keys})
-    return apply_overrides(cfg, getattr(args, "overrides", []))
+    return apply_overrides(cfg, getattr(args, "overrides", []), getattr(args, _SET_KEYS, None))

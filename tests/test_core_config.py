@@ -154,3 +154,31 @@ def test_help_config_with_fixed_defaults_exits(capsys):
     with pytest.raises(SystemExit) as e:
         p.parse_args(["--help-config"])
     assert e.value.code == 0 and "inner.shape = 'box'" in capsys.readouterr().out
+
+
+def test_switch_pair_list_choices_and_limited_set_keys(capsys):
+    @dataclass
+    class Opts:
+        preview: bool = True
+        """Draw a preview."""
+        kinds: list[str] = field(default_factory=lambda: ["box"], metadata={"choices": SHAPES, "metavar": "KIND"})
+        """Which kinds."""
+        count: int = 1
+        """How many."""
+
+    p = argparse.ArgumentParser(prog="tool")
+    add_config_arguments(p, Opts, {"--[no-]preview": "preview", "--kinds": "kinds"})
+    add_set_arguments(p, "count=2", defaults=Opts(), keys=["kinds", "count"])
+    assert "[--preview | --no-preview]" in p.format_usage() and "(choices: box, ball)" in p.format_help()
+    assert config_from_args(Opts(), p.parse_args(["--no-preview"])).preview is False
+    assert config_from_args(Opts(preview=False), p.parse_args(["--preview"])).preview is True
+    assert config_from_args(Opts(), p.parse_args(["--kinds", "ball", "box", "--set", "count=3"])) == Opts(
+        True, ["ball", "box"], 3)
+    with pytest.raises(ConfigError, match="kinds: 'cone' is not one of box, ball"):  # each element of a list
+        config_from_args(Opts(), p.parse_args(["--set", "kinds=[ball, cone]"]))
+    with pytest.raises(ConfigError, match="unknown config key 'preview'; valid keys: kinds, count"):
+        config_from_args(Opts(), p.parse_args(["--set", "preview=false"]))
+    with pytest.raises(SystemExit) as e:
+        p.parse_args(["--help-config"])
+    out = capsys.readouterr().out
+    assert e.value.code == 0 and out.startswith("kinds = ['box']") and "preview" not in out
