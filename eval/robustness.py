@@ -101,8 +101,8 @@ def parse_levels(text: str) -> list[float]:
             v = float(part)
         except ValueError:
             raise ValueError(f"noise level {part!r} is not a number (expected e.g. 0,2.5,5,7.5,10)") from None
-        if not 0.0 <= v <= 180.0:
-            raise ValueError(f"noise level {v:g} is outside 0..180 deg")
+        if problem := CameraNoise.problem(v, names={"rotation_deg": "noise level"}):
+            raise ValueError(problem)
         out.append(v)
     if not out:
         raise ValueError("no noise levels given")

@@ -156,3 +156,25 @@ def test_zero_noise_is_identity_and_bad_inputs_raise():
         CameraNoise(translation_m=float("nan"))
     with pytest.raises(TypeError, match="floating point"):
         perturb_sources(torch.zeros(2, 4, 4, dtype=torch.int64), CameraNoise(), key=0)
+
+
+def test_camera_noise_problem_is_the_one_range_check():
+    """CameraNoise.problem rules the noise range for every caller (CameraNoise itself, the evaluation commands'
+    options, the robustness levels, the training config), naming the value as the caller calls it."""
+    from viewseg.trajectories.noise import CameraNoise
+
+    assert CameraNoise.problem(0.0, 0.0, 0) is None and CameraNoise.problem(180.0, 2.5, 7) is None
+    names = {"rotation_deg": "--camera-noise-deg", "translation_m": "--noise-translation", "seed": "--noise-seed"}
+    for (deg, t, seed), message in [
+            ((-5.0, 0.0, 0), "--camera-noise-deg must be a number of degrees in [0, 180], got -5.0"),
+            ((float("nan"), 0.0, 0), "--camera-noise-deg must be a number of degrees in [0, 180], got nan"),
+            ((180.5, 0.0, 0), "--camera-noise-deg must be a number of degrees in [0, 180], got 180.5"),
+            ((10.0, -0.1, 0), "--noise-translation must be a finite number of metres >= 0, got -0.1"),
+            ((10.0, float("inf"), 0), "--noise-translation must be a finite number of metres >= 0, got inf"),
+            ((10.0, 0.0, -1), "--noise-seed must be an integer >= 0, got -1"),
+            ((10.0, 0.0, 1.5), "--noise-seed must be an integer >= 0, got 1.5")]:
+        assert CameraNoise.problem(deg, t, seed, names=names) == message
+        with pytest.raises(ValueError) as e:
+            CameraNoise(deg, t, seed)
+        assert str(e.value) == CameraNoise.problem(deg, t, seed)  # the same rule, the fields' own names
+    assert CameraNoise.problem(200.0) == "rotation_deg must be a number of degrees in [0, 180], got 200.0"

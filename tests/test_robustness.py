@@ -16,8 +16,9 @@ def test_parse_levels_and_models():
     assert parse_levels("5, 0,2.5,5") == [0.0, 2.5, 5.0]
     with pytest.raises(ValueError, match="'x' is not a number"):
         parse_levels("0,x")
-    with pytest.raises(ValueError, match="outside"):
-        parse_levels("-1")
+    for bad in ("-1", "180.5", "nan"):  # the range of CameraNoise.problem
+        with pytest.raises(ValueError, match=r"noise level must be a number of degrees in \[0, 180\], got"):
+            parse_levels(bad)
     assert parse_models(["runs/ft", "noisy=runs/ft2", "a/checkpoints/last.ckpt"]) == {
         "ft": "runs/ft", "noisy": "runs/ft2", "a": "a/checkpoints/last.ckpt"}
     with pytest.raises(ValueError, match="twice"):

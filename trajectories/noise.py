@@ -25,7 +25,7 @@ from __future__ import annotations
 import hashlib
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Union
 
@@ -49,12 +49,25 @@ class CameraNoise:
     """Seed shared by all keys; the same (seed, key) always gives the same noise."""
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.rotation_deg <= 180.0:
-            raise ValueError(f"rotation_deg must be in [0, 180], got {self.rotation_deg}")
-        if not (math.isfinite(self.translation_m) and self.translation_m >= 0.0):
-            raise ValueError(f"translation_m must be finite and >= 0, got {self.translation_m}")
-        if int(self.seed) != self.seed or self.seed < 0:
-            raise ValueError(f"seed must be an int >= 0, got {self.seed}")
+        if problem := self.problem(self.rotation_deg, self.translation_m, self.seed):
+            raise ValueError(problem)
+
+    @staticmethod
+    def problem(rotation_deg: float = 0.0, translation_m: float = 0.0, seed: int = 0,
+                names: Mapping[str, str] | None = None) -> str | None:
+        """Why these values make no :class:`CameraNoise` (the one place of the noise range), or None: e.g.
+        ``"rotation_deg must be a number of degrees in [0, 180], got -5.0"``. ``names`` maps a field to what the
+        caller calls it (``{"rotation_deg": "--camera-noise-deg"}``, ``{"rotation_deg": "data.camera_noise_deg"}``);
+        NaN is out of every range."""
+        names = names or {}
+        rules = (("rotation_deg", rotation_deg, 0.0 <= rotation_deg <= 180.0, "a number of degrees in [0, 180]"),
+                 ("translation_m", translation_m, math.isfinite(translation_m) and translation_m >= 0.0,
+                  "a finite number of metres >= 0"),
+                 ("seed", seed, float(seed).is_integer() and seed >= 0, "an integer >= 0"))
+        for name, value, ok, rule in rules:
+            if not ok:
+                return f"{names.get(name, name)} must be {rule}, got {value}"
+        return None
 
 
 @dataclass(frozen=True)
