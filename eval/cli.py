@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from viewseg.eval.options import add_eval_arguments
+from viewseg.eval.options import add_eval_arguments, add_eval_set_arguments
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -24,6 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write each target's predicted class ids (uint8 PNG) and depth (uint16 mm PNG)")
     add_eval_arguments(p, "dataset", "scenes", "max_pairs", "width", "height", "label_set", "camera_noise_deg",
                        "camera_noise_translation", "noise_seed", "inference", "method", "device", "no_progress")
+    add_eval_set_arguments(p, "inference=exact")
     return p
 
 
@@ -37,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     from viewseg.data.layout import DatasetFolderError
     from viewseg.eval.evaluate import eval_dataset, evaluate, load_model, write_report
     from viewseg.eval.metrics import markdown_table
-    from viewseg.eval.options import check_eval_arguments
+    from viewseg.eval.options import eval_options
     from viewseg.model import prepare_device
     from viewseg.model.checkpoint import CheckpointError, resolve_checkpoint
     from viewseg.model.registry import UnknownMethodError
@@ -48,36 +49,36 @@ def main(argv: list[str] | None = None) -> int:
         return status
 
     try:
-        check_eval_arguments(args)
+        opts = eval_options(args)
         for flag, folder in (("--out", args.out), ("--save-predictions", args.save_predictions)):
             if folder is not None and (problem := output_folder_problem(folder)):
                 raise ConfigError(f"{flag} {folder}: {problem}")
     except ConfigError as e:
         return fail(e, 2)
-    device = prepare_device(args.device)  # on CPU: about 40% faster model evaluation (viewseg.model.runtime)
+    device = prepare_device(opts.device)  # on CPU: about 40% faster model evaluation (viewseg.model.runtime)
     try:
         ckpt_path = resolve_checkpoint(args.checkpoint)
-        model, run_cfg = load_model(ckpt_path, device, args.method, inference=args.inference)
+        model, run_cfg = load_model(ckpt_path, device, opts.method, inference=opts.inference)
         size = None
-        if args.width or args.height:
-            size = (args.width or run_cfg["data"]["width"], args.height or run_cfg["data"]["height"])
-        ds = eval_dataset(args.dataset, run_cfg, args.scenes, args.label_set, size, args.max_pairs)
+        if opts.width or opts.height:
+            size = (opts.width or run_cfg["data"]["width"], opts.height or run_cfg["data"]["height"])
+        ds = eval_dataset(opts.dataset, run_cfg, opts.scenes, opts.label_set, size, opts.max_pairs)
     except UnknownMethodError as e:
         return fail(e, 2)
     except (CheckpointError, DatasetFolderError, FileFormatError) as e:
         return fail(e, 1)
     run_dir = ckpt_path.parent.parent if ckpt_path.parent.name == "checkpoints" else ckpt_path.parent
-    suffix = f"-noise{args.camera_noise_deg:g}" if args.camera_noise_deg else ""
-    out = args.out or run_dir / "eval" / f"{Path(args.dataset).resolve().name}{suffix}"
+    suffix = f"-noise{opts.camera_noise_deg:g}" if opts.camera_noise_deg else ""
+    out = args.out or run_dir / "eval" / f"{Path(opts.dataset).resolve().name}{suffix}"
     if problem := output_folder_problem(out):
         return fail(f"{out}: cannot hold the report: {problem}", 2)
-    noise = CameraNoise(args.camera_noise_deg, args.camera_noise_translation, args.noise_seed)
+    noise = CameraNoise(opts.camera_noise_deg, opts.camera_noise_translation, opts.noise_seed)
     try:
-        result = evaluate(model, ds, noise, args.save_predictions, progress=not args.no_progress)
+        result = evaluate(model, ds, noise, args.save_predictions, progress=not opts.no_progress)
     except (DatasetFolderError, FileFormatError) as e:  # a bad image of a pair: no report is written
         return fail(e, 1)
-    js, md = write_report(result, out, run_dir.name, {"method": args.method or run_cfg.get("method"),
-                                                      "inference": args.inference})
+    js, md = write_report(result, out, run_dir.name, {"method": opts.method or run_cfg.get("method"),
+                                                      "inference": opts.inference})
     print(markdown_table({run_dir.name: (result.semantic, result.depth)}))
     print(f"wrote {js} and {md}")
     return 0

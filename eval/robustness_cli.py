@@ -4,9 +4,23 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from viewseg.eval.options import add_eval_arguments
+from viewseg.eval.options import EvalOptions, add_eval_arguments, add_eval_set_arguments
+
+#: The fields of :class:`StudyOptions` that viewseg-robustness has as options, in --help order.
+FIELDS = ("dataset", "noise", "camera_noise_translation", "noise_seed", "scenes", "max_pairs", "width", "height",
+          "label_set", "inference", "device", "no_progress")
+RENAME = {"dataset": "--dataset", "camera_noise_translation": "--noise-translation"}
+
+
+@dataclass
+class StudyOptions(EvalOptions):
+    """The evaluation options, and the noise levels of the study."""
+
+    noise: str = field(default="0,2.5,5,7.5,10", metadata={"metavar": "A,B,..."})
+    """Comma-separated rotation noise levels a in degrees (per camera axis)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -24,13 +38,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("checkpoints", nargs="+", metavar="CKPT",
                    help="checkpoint files or training run folders; NAME=PATH names a model (default: the run "
                         "folder's name)")
-    p.add_argument("--noise", default="0,2.5,5,7.5,10",
-                   help="comma-separated rotation noise levels a in degrees (per camera axis)")
     p.add_argument("--out", type=Path, default=Path("robustness"), help="study folder")
-    add_eval_arguments(p, "dataset", "camera_noise_translation", "noise_seed", "scenes", "max_pairs", "width",
-                       "height", "label_set", "inference", "device", "no_progress",
-                       rename={"dataset": "--dataset", "camera_noise_translation": "--noise-translation"},
-                       required=["--dataset"])
+    add_eval_arguments(p, *FIELDS, rename=RENAME, required=["--dataset"], options=StudyOptions)
+    add_eval_set_arguments(p, "noise=0,5,10", StudyOptions)
     return p
 
 
@@ -41,28 +51,31 @@ def main(argv: list[str] | None = None) -> int:
     from viewseg.eval.robustness import parse_levels, parse_models, pivot_table, run_study
     from viewseg.core.config import ConfigError
     from viewseg.core.io import FileFormatError, output_folder_problem
-    from viewseg.eval.options import check_eval_arguments
+    from viewseg.eval.options import eval_options
     from viewseg.model import prepare_device
     from viewseg.model.checkpoint import CheckpointError
     from viewseg.data.layout import DatasetFolderError
 
     try:
-        levels = parse_levels(args.noise)
+        opts = eval_options(args, StudyOptions)
+        try:
+            levels = parse_levels(opts.noise)
+        except ValueError as e:
+            raise ConfigError(f"--noise {opts.noise}: {e}") from None
         models = parse_models(args.checkpoints)
-        check_eval_arguments(args, rename={"camera_noise_translation": "--noise-translation"})
-        if (args.width is None) != (args.height is None):
+        if (opts.width is None) != (opts.height is None):
             raise ConfigError("give both --width and --height, or neither")
         if problem := output_folder_problem(args.out):
             raise ConfigError(f"--out {args.out}: {problem}")
     except ValueError as e:  # ConfigError too
         print(f"viewseg-robustness: {e}", file=sys.stderr)
         return 2
-    size = (args.width, args.height) if args.width else None
-    device = prepare_device(args.device)
+    size = (opts.width, opts.height) if opts.width else None
+    device = prepare_device(opts.device)
     try:
-        result = run_study(models, args.dataset, levels, args.out, args.scenes, args.max_pairs, size, args.label_set,
-                           args.noise_seed, args.noise_translation, device, args.inference,
-                           progress=not args.no_progress)
+        result = run_study(models, opts.dataset, levels, args.out, opts.scenes, opts.max_pairs, size, opts.label_set,
+                           opts.noise_seed, opts.camera_noise_translation, device, opts.inference,
+                           progress=not opts.no_progress)
     except (CheckpointError, DatasetFolderError, FileFormatError) as e:
         print(f"viewseg-robustness: {e}", file=sys.stderr)
         return 1

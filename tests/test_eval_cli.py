@@ -36,9 +36,9 @@ def test_camera_noise_changes_predictions_reproducibly(tiny_run, tiny_dataset_di
                           "--no-progress", "--device", "cpu", *extra]) == 0
         return json.loads((tmp_path / name / "metrics.json").read_text())
 
-    clean, noisy_a, noisy_b = run("c"), run("a", "--camera-noise-deg", "10"), run("b", "--camera-noise-deg", "10")
-    assert noisy_a["camera_noise_deg"] == 10.0
-    assert noisy_a["depth"] == noisy_b["depth"]  # same seed, same pair -> same noise
+    clean, noisy_a, noisy_b = run("c"), run("a", "--camera-noise-deg", "10"), run("b", "--set", "camera_noise_deg=10")
+    assert noisy_a["camera_noise_deg"] == noisy_b["camera_noise_deg"] == 10.0
+    assert noisy_a["depth"] == noisy_b["depth"]  # same seed, same pair -> same noise (--set: the same option)
     assert noisy_a["depth"]["l1"] != clean["depth"]["l1"]
 
 
@@ -67,3 +67,37 @@ def test_inference_mode_and_method_options(tiny_run, tiny_dataset_dir, tmp_path,
     assert run("other", "--method", "viewseg") == 0
     assert run("bad", "--method", "no-such-method") == 2
     assert "unknown method 'no-such-method'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", ["eval", "baselines", "robustness", "figures", "video", "pointcloud"])
+def test_every_evaluation_command_has_set_over_its_options(command, tmp_path, capsys):
+    """--set reaches the command's own fields only (after the options, so it wins), --help-config lists them, and a
+    value out of range is one line naming the option, or the --set key that set it (before any file is read)."""
+    from viewseg.eval import baselines_cli, cli, robustness_cli, visualize_cli
+
+    main, lead = {"eval": (cli.main, ["ckpt", "data"]), "baselines": (baselines_cli.main, ["seg2d", "data"]),
+                  "robustness": (robustness_cli.main, ["ckpt", "--dataset", "data"]),
+                  "figures": (visualize_cli.figures_main, ["preds", "data", "--out", str(tmp_path / "f")]),
+                  "video": (visualize_cli.video_main, ["ckpt", "data", "--scene", "s", "--out", "v.gif"]),
+                  "pointcloud": (visualize_cli.pointcloud_main, ["ckpt", "data", "--scene", "s", "--out", "p.ply"])
+                  }[command]
+    with pytest.raises(SystemExit) as e:
+        main(["--help-config"])
+    listed = capsys.readouterr().out
+    assert e.value.code == 0 and "no_progress = False" in listed and "dataset =" not in listed
+    assert ("method = None" in listed) == (command == "eval")
+    capsys.readouterr()
+    assert main([*lead, "--set", "bogus=1"]) == 2
+    assert f"viewseg-{command}: --set: unknown config key 'bogus'; valid keys: " in capsys.readouterr().err
+    if command != "figures":  # its only numeric options: --max and --scale
+        key = "width" if command in ("video", "pointcloud") else "max_pairs"
+        assert main([*lead, "--" + key.replace("_", "-"), "16", "--set", f"{key}=0"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err == [f"viewseg-{command}: --set {key} must be an integer >= 1, got 0"], err
+    else:
+        assert main([*lead, "--scale", "0"]) == 2
+        assert capsys.readouterr().err.strip() == "viewseg-figures: --scale must be an integer >= 1, got 0"
+    if command in ("eval", "baselines", "video"):
+        assert main([*lead, "--camera-noise-deg", "181"]) == 2
+        assert capsys.readouterr().err.strip() == (f"viewseg-{command}: --camera-noise-deg must be a number of "
+                                                   "degrees in [0, 180], got 181.0")
