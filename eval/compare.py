@@ -15,6 +15,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from viewseg.core.config import add_config_arguments
 from viewseg.eval.evaluate import EvalResult
 from viewseg.eval.metrics import DepthMetrics, SemanticMetrics, markdown_table
 from viewseg.eval.robustness import DEPTH_FIELDS, SEMANTIC_FIELDS
@@ -77,7 +78,15 @@ def compare(reports: list[Report]) -> tuple[str, str]:
     return md, buf.getvalue()
 
 
-def main(argv: list[str] | None = None) -> int:
+@dataclass
+class CompareOptions:
+    """How viewseg-compare writes its table; every field is one option."""
+
+    title: str = "Novel-view semantics and depth"
+    """Heading of the markdown file."""
+
+
+def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="viewseg-compare",
         description="One table (markdown + CSV) of several evaluations of the same pairs, in the paper's column "
@@ -88,8 +97,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("reports", nargs="+", metavar="[NAME=]DIR", help="report folders, one table row each")
     p.add_argument("--out", type=Path, default=None, help="write the markdown table here (and the CSV beside it)")
-    p.add_argument("--title", default="Novel-view semantics and depth", help="heading of the markdown file")
-    args = p.parse_args(argv)
+    add_config_arguments(p, CompareOptions, {"--title": "title"})
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Exit status 0 on success, 1 for a report that cannot be read or compared (one line naming it)."""
+    args = build_parser().parse_args(argv)
     try:
         reports = [read_report(s) for s in args.reports]
         md, table_csv = compare(reports)

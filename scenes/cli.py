@@ -13,23 +13,39 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 
+from viewseg.core.config import add_config_arguments
 from viewseg.scenes.synth import ROOM_TYPES, SceneRecord, generate_dataset
 
 
-def _positive(text: str) -> int:
-    v = int(text)
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return v
+@dataclass
+class SynthOptions:
+    """What viewseg-synth generates; every field is one option."""
+
+    num_scenes: int = 10
+    """Number of rooms to generate."""
+    seed: int = 0
+    """Dataset seed; scene i depends only on (seed, i), so runs are byte-identical."""
+    faces: int | None = field(default=None, metadata={"metavar": "TARGET"})
+    """Subdivide surfaces until every room has at least TARGET quads (e.g. 1000000 for benchmarks); None = about
+    3.5 cm cells, 100-300 k quads per room."""
+    room_types: list[str] | None = field(default=None, metadata={"choices": ROOM_TYPES, "metavar": "TYPE"})
+    """Only these room types, cycled over the scenes; None = all."""
+    preview: bool = True
+    """Write OUT/synth_XXX/preview.png (top-down cutaway and a corner view, RGB and classes)."""
+    quiet: bool = False
+    """No progress bar and no summary table."""
 
 
-def _seed(text: str) -> int:
-    v = int(text)
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
-    return v
+#: The options of viewseg-synth generated from :class:`SynthOptions`.
+FLAGS = {"--num-scenes": "num_scenes", "--seed": "seed", "--faces": "faces", "--room-types": "room_types",
+         "--[no-]preview": "preview", "--quiet": "quiet"}
+
+#: The values each numeric option accepts: option -> (test, the rule in words); None always passes.
+LIMITS = {"--num-scenes": (lambda v: v >= 1, "a positive integer"), "--seed": (lambda v: v >= 0, "an integer >= 0"),
+          "--faces": (lambda v: v >= 1, "a positive integer")}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,23 +53,24 @@ def build_parser() -> argparse.ArgumentParser:
         prog="viewseg-synth",
         description="Generate procedural indoor rooms in Replica's on-disk format (Z-up, metres, quad meshes with "
                     "vertex colours and per-face instance ids), plus an index file OUT/scenes.json.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("--out", type=Path, required=True,
                    help="output folder; scene i is written to OUT/synth_{i:03d}/ (created, existing files replaced)")
-    p.add_argument("--num-scenes", type=_positive, default=10, help="number of rooms to generate (default: 10)")
-    p.add_argument("--seed", type=_seed, default=0,
-                   help="dataset seed; scene i depends only on (seed, i), so runs are byte-identical (default: 0)")
-    p.add_argument("--faces", type=_positive, default=None, metavar="TARGET",
-                   help="subdivide surfaces until every room has at least TARGET quads (e.g. 1000000 for "
-                        "benchmarks); default: about 3.5 cm cells, 100-300 k quads per room")
-    p.add_argument("--room-types", nargs="+", choices=ROOM_TYPES, default=None, metavar="TYPE",
-                   help=f"only these room types, cycled over the scenes (choices: {', '.join(ROOM_TYPES)}; "
-                        "default: all)")
-    p.add_argument("--preview", action=argparse.BooleanOptionalAction, default=True,
-                   help="write OUT/synth_XXX/preview.png (top-down cutaway and a corner view, RGB and classes) "
-                        "(default: --preview)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar and no summary table")
+    add_config_arguments(p, SynthOptions, FLAGS)
     return p
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The parsed command line; a usage error (exit status 2, one line naming the option) for a value out of
+    range."""
+    p = build_parser()
+    args = p.parse_args(argv)
+    for flag, (ok, rule) in LIMITS.items():
+        value = getattr(args, flag[2:].replace("-", "_"))
+        if value is not None and not ok(value):
+            p.error(f"{flag} must be {rule}, got {value}")
+    return args
 
 
 def summary_table(records: list[SceneRecord]) -> str:
@@ -72,7 +89,7 @@ def summary_table(records: list[SceneRecord]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = parse_args(argv)
     records = generate_dataset(args.out, args.num_scenes, args.seed, faces_target=args.faces,
                                room_types=tuple(args.room_types) if args.room_types else None,
                                preview=args.preview, progress=not args.quiet)

@@ -13,7 +13,11 @@ import argparse
 import dataclasses
 import sys
 import textwrap
+from dataclasses import dataclass, field
 from pathlib import Path
+
+from viewseg.core.config import add_config_arguments
+from viewseg.labelmaps import LABEL_SET_NAMES
 
 PROG = "viewseg-convert-official"
 
@@ -21,13 +25,31 @@ PROG = "viewseg-convert-official"
 OFFICIAL_SIZE = (1024, 768)
 
 
+@dataclass
+class ConvertOptions:
+    """How a released checkpoint is recorded; every field is one option of viewseg-convert-official."""
+
+    label_set: str = field(default="nyu37", metadata={"choices": LABEL_SET_NAMES})
+    """Label set of the checkpoint's semantic logits, recorded as data.label_set (the released Hypersim and Replica
+    models predict the 37 classes of nyu37); its class count must equal the checkpoint's."""
+    width: int = OFFICIAL_SIZE[0]
+    """Source-view width the model encodes at, recorded as data.width (the official configs: 1024); a multiple of
+    16."""
+    height: int = OFFICIAL_SIZE[1]
+    """Source-view height, recorded as data.height (the official configs: 768); a multiple of 16."""
+    force: bool = False
+    """Replace OUT if it exists."""
+
+
+#: The options of viewseg-convert-official generated from :class:`ConvertOptions`.
+FLAGS = {"--label-set": "label_set", "--width": "width", "--height": "height", "--force": "force"}
+
+
 class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
     """Defaults in the option help; description and examples as written."""
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from viewseg.labelmaps import LABEL_SET_NAMES
-
     p = argparse.ArgumentParser(
         prog=PROG,
         description=textwrap.fill("Convert a checkpoint of the official ViewSeg code (facebookresearch/viewseg: torch.save of "
@@ -46,16 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("out", type=Path, metavar="OUT",
                    help="the project checkpoint file to write (written to a temporary file and renamed: never "
                         "half-written); its folder is created when missing")
-    p.add_argument("--label-set", default="nyu37", choices=LABEL_SET_NAMES,
-                   help="label set of the checkpoint's semantic logits, recorded as data.label_set (the released "
-                        "Hypersim and Replica models predict the 37 classes of nyu37); its class count must equal "
-                        "the checkpoint's")
-    p.add_argument("--width", type=int, default=OFFICIAL_SIZE[0],
-                   help="source-view width the model encodes at, recorded as data.width (the official configs: "
-                        "1024); a multiple of 16")
-    p.add_argument("--height", type=int, default=OFFICIAL_SIZE[1],
-                   help="source-view height, recorded as data.height (the official configs: 768); a multiple of 16")
-    p.add_argument("--force", action="store_true", help="replace OUT if it exists")
+    add_config_arguments(p, ConvertOptions, FLAGS)
     return p
 
 
