@@ -23,7 +23,6 @@ import inspect
 import io
 import re
 import shlex
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from unittest import mock
@@ -35,8 +34,16 @@ README = REPO / "README.md"
 DOCS = sorted((REPO / "docs").glob("*.md"))
 MAX_README_LINES = 450
 
-#: Console script name -> "module:function" (pyproject.toml).
-SCRIPTS: dict[str, str] = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
+
+def console_scripts(pyproject: str) -> dict[str, str]:
+    """``[project.scripts]`` of pyproject.toml: script name -> "module:function" (tomllib is Python 3.11+)."""
+    section = re.search(r"^\[project\.scripts\]\n(.*?)(?=^\[|\Z)", pyproject, re.M | re.S)
+    assert section, "pyproject.toml: no [project.scripts]"
+    return dict(re.findall(r'^\s*([A-Za-z0-9_.-]+)\s*=\s*"([^"]+)"', section.group(1), re.M))
+
+
+#: Console script name -> "module:function".
+SCRIPTS: dict[str, str] = console_scripts((REPO / "pyproject.toml").read_text())
 
 #: The commands that train: their lines are also resolved to a config (``trainer.train`` stopped).
 TRAIN_SCRIPTS = ("viewseg-train", "viewseg-train-2d")
