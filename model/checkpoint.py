@@ -264,16 +264,11 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
 # ---------------------------------------------------------------------------------------------- fine-tuning
 
 
-#: Layers of the implicit function at whose zero the model computes what it did without them (all but
-#: ``lin_gravity`` also start there in a fresh model), so that ``--init-from`` a checkpoint that lacks them starts
-#: them there (:func:`load_for_finetune`).
-ZERO_START = ("skip_gate", "skip_contrast", "lin_spread", "latent_blur", "lin_gravity")
-
-
-def is_zero_start(name: str) -> bool:
-    """Whether parameter ``name`` (``implicit.mlp.skip_gate.weight``) belongs to a :data:`ZERO_START` layer."""
-    parts = name.split(".")
-    return len(parts) >= 2 and parts[-2] in ZERO_START
+def zero_start_names(model: torch.nn.Module, names) -> list[str]:
+    """The parameter or buffer names among ``names`` (``mlp_fine.skip_gate.weight``) that belong to one of the
+    method's ``zero_start_layers`` (:class:`viewseg.model.method.Method`), sorted."""
+    layers = set(model.zero_start_layers)
+    return sorted(n for n in names if len(parts := n.split(".")) >= 2 and parts[-2] in layers)
 
 
 def load_for_finetune(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[str], None] = print) -> list[str]:
@@ -281,17 +276,14 @@ def load_for_finetune(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[s
 
     Parameters whose shape differs only in the class dimension (the checkpoint's ``model.num_classes`` against
     the model's) belong to the semantic head: they keep the model's fresh initialisation, and a message names
-    them. So do the layers that start at zero (:data:`ZERO_START`: the semantic skip's view gates ``skip_gate`` of
-    ``model.semantic_skip_pool=learned`` and ``skip_contrast`` of ``contrast``, the views' spread ``lin_spread`` of
-    ``model.view_spread``, the blur mix ``latent_blur`` of ``model.feature_blur``, the gravity cues' ``lin_gravity``
-    of ``model.gravity_cues``) missing from a checkpoint
-    trained without them: at zero the model computes what such a checkpoint did.
+    them. The method's ``zero_start_layers`` (:func:`zero_start_names`; ViewSeg's view gates ``skip_gate``) that
+    the checkpoint lacks start at zero, where the model computes what the checkpoint did, and a message names them.
     Any other shape mismatch, missing or unexpected parameter raises :class:`CheckpointError` naming it.
     """
     own = model.state_dict()
     old_k = int(ckpt.config.get("model", {}).get("num_classes", -1))
     new_k = int(getattr(getattr(model, "cfg", None), "num_classes", -1))
-    zero_started = sorted(k for k in set(own) - set(ckpt.model) if is_zero_start(k))
+    zero_started = zero_start_names(model, set(own) - set(ckpt.model))
     missing = sorted(set(own) - set(ckpt.model) - set(zero_started))
     unexpected = sorted(set(ckpt.model) - set(own))
     if missing or unexpected:

@@ -12,10 +12,6 @@ squared error; CE is the mean per-ray cross-entropy over the rays whose label is
 :data:`~viewseg.labelmaps.IGNORE_INDEX`. A batch whose rays are all ignored gives CE = 0 (the sum over no ray
 divided by max(count, 1)), never 0 / 0. Both are computed in float32 whatever the autocast dtype.
 Depth is not supervised unless ``depth_weight > 0`` (the paper: not supervised).
-
-On a batch with perturbed source cameras (noise-aware training), :func:`pair_loss` can add
-``gate_target_weight * L_gate``: the learned view gates' KL divergence from weights made of each view's
-displacement (:func:`gate_target_weights`, :func:`gate_target_loss`; not in the paper, off by default).
 """
 
 from __future__ import annotations
@@ -26,9 +22,8 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 
-from viewseg.core.camera_torch import rays_for_pixels, world_to_camera
+from viewseg.core.camera_torch import rays_for_pixels
 from viewseg.labelmaps import IGNORE_INDEX
-from viewseg.model.projection import project_to_grid
 from viewseg.model.types import Rays
 
 #: Weight of the semantic terms (paper: lambda = 0.04).
@@ -61,9 +56,6 @@ class LossTerms:
     coarse_depth: float | None = None
     """Coarse pass depth L1 (m) over the rays with true depth (None when the depth term is off)."""
     fine_depth: float | None = None
-    gate_target: float | None = None
-    """The view gates' KL divergence from their target (:func:`gate_target_loss`; None when that term is off or
-    the step's cameras are exact)."""
 
     def as_dict(self) -> dict[str, float]:
         """``{"total": .., "coarse_rgb_target": .., ...}`` without the absent (None) terms."""
@@ -170,76 +162,9 @@ def make_rays(batch) -> Rays:
     return Rays.cat(parts)
 
 
-@dataclass
-class GateTarget:
-    """The view gates' target at the true surface points of a batch's target rays (:func:`gate_target_weights`)."""
-
-    points: torch.Tensor
-    """(B, R, 3) world points ``origin + depth * dir`` (planar depth; meaningless where not ``used``)."""
-    viewdirs: torch.Tensor
-    """(B, R, 3) unit world directions of the target rays."""
-    weights: torch.Tensor
-    """(B, V, R) target weights, summing to 1 over V where ``used``; exactly 0 for the views that miss a point."""
-    used: torch.Tensor
-    """(B, R) bool: the ray hit something and at least two views see its point (one view has nothing to be
-    weighed against)."""
-
-
-def gate_target_weights(batch, temperature_px: float) -> GateTarget:
-    """The view gates' target at the true surface points of the target rays of a batch with perturbed cameras
-    (``src_c2w``) and true ones (``src_true_c2w``): ``softmax_v(-d_v / temperature_px)`` over the views whose image
-    the point projects into with both cameras, ``d_v`` the distance (pixels at the training resolution) between
-    the two projections; 0 for the other views (``model.gate_target_weight``)."""
-    B, V, _, H, W = batch.src_rgb.shape
-    origins, dirs = rays_for_pixels(batch.tgt_K, batch.tgt_c2w, batch.tgt_uv)  # (B, R, 3)
-    points = origins + batch.tgt_depth[..., None] * dirs  # (B, R, 3): dirs have camera-frame z = 1
-    uv = {}
-    valid = torch.ones(B, V, points.shape[1], dtype=torch.bool, device=points.device)  # (B, V, R)
-    for name, c2w in (("true", batch.src_true_c2w), ("perturbed", batch.src_c2w)):
-        uv[name], _, ok = project_to_grid(world_to_camera(points[:, None], c2w), batch.src_K, (H, W))  # (B, V, R, .)
-        valid &= ok
-    d = (uv["perturbed"] - uv["true"]).norm(dim=-1)  # (B, V, R) pixels
-    scores = torch.where(valid, -d / temperature_px, torch.full_like(d, -torch.inf))  # (B, V, R)
-    used = (batch.tgt_depth > 0) & (valid.sum(dim=1) >= 2)  # (B, R)
-    target = torch.softmax(torch.where(used[:, None], scores, torch.zeros_like(scores)), dim=1)  # (B, V, R)
-    return GateTarget(points, dirs / dirs.norm(dim=-1, keepdim=True), target, used)  # 0 where exp(-inf)
-
-
-def target_kl(target: GateTarget, log_weights: torch.Tensor) -> torch.Tensor:
-    """KL(target || weights) of each used point, (N_used,) float32, from the weights' logarithms (B, V, R)."""
-    t = target.weights
-    kl = torch.where(t > 0, t * (t.clamp_min(1e-30).log() - log_weights.float()), torch.zeros_like(t))  # (B, V, R)
-    return kl.sum(dim=1)[target.used]
-
-
-def gate_target_loss(model, feats, batch, temperature_px: float) -> torch.Tensor | None:
-    """KL(target || the pool's weights of the views) at the points of :func:`gate_target_weights`, the mean over
-    those points and over the passes (float32); None when the batch's cameras are exact (no ``src_true_c2w``).
-    ``model`` is a :class:`~viewseg.model.viewseg.ViewSeg` with learned gates, ``feats`` its encoding of the
-    batch's sources."""
-    if batch.src_true_c2w is None:
-        return None
-    target = gate_target_weights(batch, temperature_px)
-    if not target.used.any():
-        return target.points.sum() * 0.0
-    passes = (False, True) if model.cfg.n_fine > 0 else (False,)
-    total = None
-    for fine in passes:
-        w = model.gate_weights(feats, batch.src_K, batch.src_c2w, target.points, target.viewdirs, fine)  # (B, V, R)
-        term = target_kl(target, w.float().clamp_min(1e-30).log()).mean()
-        total = term if total is None else total + term
-    return total / len(passes)
-
-
-def pair_loss(model, batch, semantic_weight: float = SEMANTIC_WEIGHT, depth_weight: float = 0.0,
-              gate_target_weight: float = 0.0, gate_target_px: float = 4.0) -> LossTerms:
-    """The ViewSeg loss of one batch of pairs: all rays rendered in ONE model call (sources encoded once), plus
-    ``gate_target_weight`` x :func:`gate_target_loss` on a batch with perturbed cameras."""
+def pair_loss(model, batch, semantic_weight: float = SEMANTIC_WEIGHT, depth_weight: float = 0.0) -> LossTerms:
+    """The ViewSeg loss of one batch of pairs: all rays rendered in ONE model call (sources encoded once)."""
     feats = model.encode(batch.src_rgb)
     result = model.render_rays(feats, batch.src_K, batch.src_c2w, make_rays(batch), perturb=True)
-    terms = viewseg_loss(result, batch.tgt_rgb, batch.tgt_sem, batch.src_ray_rgb, batch.src_ray_sem,
-                         semantic_weight, depth_weight, batch.tgt_depth, batch.src_ray_depth)
-    gate = gate_target_loss(model, feats, batch, gate_target_px) if gate_target_weight > 0 else None
-    if gate is None:
-        return terms
-    return dataclasses.replace(terms, total=terms.total + gate_target_weight * gate, gate_target=float(gate.detach()))
+    return viewseg_loss(result, batch.tgt_rgb, batch.tgt_sem, batch.src_ray_rgb, batch.src_ray_sem,
+                        semantic_weight, depth_weight, batch.tgt_depth, batch.src_ray_depth)

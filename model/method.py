@@ -59,6 +59,13 @@ class Method:
     """The config dataclass the method is built from."""
     trains_on: ClassVar[str]
     """``"pairs"`` or ``"views"`` (:data:`TRAINS_ON`)."""
+    retired_options: ClassVar[tuple] = ()
+    """Settings of ``config_cls`` that were removed (:class:`viewseg.core.retired.Retired`, keys of the method's
+    config): a saved config with one at its ``off`` value loads without it, one switched on is refused."""
+    zero_start_layers: ClassVar[tuple[str, ...]] = ()
+    """Layers (by attribute name, e.g. ``skip_gate``) at whose zero the method computes what it does without them:
+    ``--init-from`` a checkpoint that lacks them starts them at zero
+    (:func:`viewseg.model.checkpoint.load_for_finetune`)."""
     reseed_per_rank: ClassVar[bool] = True
     """The trainer reseeds torch with ``seed + 1 + rank`` after building the model, so that every process draws
     its own training randomness. The 2D network keeps False: its runs then reproduce earlier versions bit for bit."""

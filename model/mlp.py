@@ -3,18 +3,13 @@
 Per source view j, for every point x (paper Sec. 3.2, supplementary):
 
     h_j = lin_in(gamma(x_j), d_j)                        x_j, d_j: point and unit view direction in camera j's frame
-    (gravity_cues)  h_j += lin_gravity(g_j)               g_j: cues a rotated camera j leaves exact (encoding.py)
     for i < combine_layer:   h_j = block_i(h_j + lin_z[i](phi_j(x)))        phi_j: sampled 256-d feature
     h = mean_j h_j                                        (after block combine_layer - 1)
-    (view_spread)   h += lin_spread(mean_j |h_j - mean_j h_j|)       how much the views disagree, per channel
     remaining trunk blocks on h (none with the defaults 5 = 3 + 2)
     rgb, sigma = sigmoid / relu of rgb_out(relu(rgb_head(h)))           n_head_blocks blocks (sigma: softplus option)
     logits     = sem_out(relu(sem_head(h)))                              n_head_blocks blocks
     (semantic_skip) logits += mean_j lin_sem(phi_j(x))                    a 2D classifier on each view's feature
     (pool learned)  logits += sum_j softmax_j(skip_gate(h_j)) lin_sem(phi_j(x))    h_j: view j's state at the mean
-    (pool contrast) the same, scores skip_gate(h_j) + skip_contrast(|h_j - mean_j h_j|)    view j against the others
-    (feature_blur)  every phi_j term read from the latent maps mixed per channel with a box-blurred copy
-                    (:mod:`viewseg.model.feature_blur`; applied by ViewSeg to the projected maps)
 
 Residual block: ``x + fc_1(relu(fc_0(relu(x))))`` with fc_1 zero-initialised (so each block starts as identity).
 
@@ -36,14 +31,6 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 from torch import nn
-
-from viewseg.model.feature_blur import LatentBlur
-
-
-def view_deviation(h_views: torch.Tensor, mean: torch.Tensor) -> torch.Tensor:
-    """Each view's state against the views' mean, per channel: ``|h_j - mean_j h_j|`` (B, V, N, hidden) from the
-    states (B, V, N, hidden) and their mean over V (B, N, hidden); 0 at V = 1."""
-    return (h_views - mean[:, None]).abs()
 
 
 def _kaiming(linear: nn.Linear) -> nn.Linear:
@@ -91,9 +78,6 @@ class ResnetFC(nn.Module):
         density_activation: str = "relu",
         semantic_skip: bool = False,
         semantic_skip_pool: str = "mean",
-        view_spread: bool = False,
-        feature_blur: int = 0,
-        d_gravity: int = 0,
     ):
         super().__init__()
         if semantic_skip and released_quirk:
@@ -118,35 +102,15 @@ class ResnetFC(nn.Module):
             self.lin_sem = nn.Linear(d_latent, num_classes)
             nn.init.zeros_(self.lin_sem.weight)
             nn.init.zeros_(self.lin_sem.bias)
-        if semantic_skip_pool not in ("mean", "learned", "contrast"):
-            raise ValueError(f"semantic_skip_pool must be mean, learned or contrast, got {semantic_skip_pool!r}")
+        if semantic_skip_pool not in ("mean", "learned"):
+            raise ValueError(f"semantic_skip_pool must be mean or learned, got {semantic_skip_pool!r}")
         if semantic_skip_pool != "mean" and not semantic_skip:
             raise ValueError(f"semantic_skip_pool={semantic_skip_pool!r} needs semantic_skip")
-        if view_spread and released_quirk:
-            raise ValueError("view_spread is not part of the released model: it needs released_quirk=False")
-        self.lin_spread = None
-        if view_spread:  # zero: the combined state starts as the plain mean
-            self.lin_spread = nn.Linear(hidden, hidden)
-            nn.init.zeros_(self.lin_spread.weight)
-            nn.init.zeros_(self.lin_spread.bias)
-        self.skip_gate = self.skip_contrast = None
-        if semantic_skip_pool != "mean":  # zero: equal weights, i.e. the mean, until it learns
+        self.skip_gate = None
+        if semantic_skip_pool == "learned":  # zero: equal weights, i.e. the mean, until it learns
             self.skip_gate = nn.Linear(hidden, 1)
             nn.init.zeros_(self.skip_gate.weight)
             nn.init.zeros_(self.skip_gate.bias)
-        if semantic_skip_pool == "contrast":  # zero: the learned pool's scores
-            self.skip_contrast = nn.Linear(hidden, 1)
-            nn.init.zeros_(self.skip_contrast.weight)
-            nn.init.zeros_(self.skip_contrast.bias)
-        if feature_blur and released_quirk:
-            raise ValueError("feature_blur is not part of the released model: it needs released_quirk=False")
-        self.latent_blur = LatentBlur(self.latent_dim, feature_blur) if feature_blur else None
-        if d_gravity and released_quirk:
-            raise ValueError("gravity cues are not part of the released model: they need released_quirk=False")
-        self.d_gravity = d_gravity
-        self.lin_gravity = None
-        if d_gravity:  # an input layer as lin_in; zero when loaded from a checkpoint without it (ZERO_START)
-            self.lin_gravity = _kaiming(nn.Linear(d_gravity, hidden))
 
     @property
     def skip_dim(self) -> int:
@@ -173,8 +137,8 @@ class ResnetFC(nn.Module):
         return weight, bias
 
     def latent_terms(self, z: torch.Tensor) -> torch.Tensor:
-        """Direct form: (..., C) sampled features -> (..., latent_dim) = lin_z[i](z) for each i (summed if quirk).
-        Without ``latent_blur``'s mix, which needs the whole maps (``tests/reference/viewseg_query.py`` adds it)."""
+        """Direct form: (..., C) sampled features -> (..., latent_dim) = lin_z[i](z) for each i (summed if quirk),
+        then the semantic skip's lin_sem(z)."""
         terms = [lin(z) for lin in self.lin_z]
         if self.released_quirk:
             return torch.stack(terms, dim=0).sum(0)
@@ -182,18 +146,10 @@ class ResnetFC(nn.Module):
             terms.append(self.lin_sem(z))
         return torch.cat(terms, dim=-1)
 
-    def _lin_in(self, x: torch.Tensor) -> torch.Tensor:
-        """(B, V, N, d_in + d_gravity) -> (B, V, N, hidden): lin_in of the point encoding, plus with the gravity
-        cues (their ``d_gravity`` channels last) lin_gravity of them."""
-        if self.lin_gravity is None:
-            return self.lin_in(x)
-        x, cues = x.split([x.shape[-1] - self.d_gravity, self.d_gravity], dim=-1)
-        return self.lin_in(x) + self.lin_gravity(cues)
-
     def _before_meet(self, x: torch.Tensor, z_terms: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
         """Each view's state where the views meet (B, V, N, hidden), after ``combine_layer`` trunk blocks, and its
         skip logits (B, V, N, K), or None without the semantic skip (:meth:`forward`'s arguments)."""
-        h = self._lin_in(x)  # (B, V, N, hidden)
+        h = self.lin_in(x)  # (B, V, N, hidden)
         skip = None
         if self.lin_sem is not None:
             z_terms, skip = z_terms.split([z_terms.shape[-1] - self.skip_dim, self.skip_dim], dim=-1)
@@ -202,57 +158,27 @@ class ResnetFC(nn.Module):
             h = self.trunk[i](h + terms[i])
         return h, skip
 
-    def gate_weights(self, x: torch.Tensor, z_terms: torch.Tensor) -> torch.Tensor:
-        """The learned pool's weights of the views (B, V, N) for :meth:`forward`'s arguments, summing to 1 over V
-        (the target of ``model.gate_target_weight`` compares them; needs ``skip_gate``)."""
-        if self.skip_gate is None:
-            raise ValueError("gate_weights needs learned view gates (semantic_skip_pool learned or contrast)")
-        h, _ = self._before_meet(x, z_terms)  # (B, V, N, hidden)
-        dev = None if self.skip_contrast is None else view_deviation(h, h.mean(dim=1))  # (B, V, N, hidden)
-        return self.view_weights(h, dev)[..., 0]  # (B, V, N)
-
-    def _meet(self, skip: torch.Tensor | None, h_views: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor]:
-        """Where the views meet: per-view states ``h_views`` (B, V, N, hidden) and skip logits (B, V, N, K) -> the
-        combined state (B, N, hidden) (:meth:`_combine`) and the pooled skip (B, N, K) (:meth:`_pool_skip`)."""
-        mean = h_views.mean(dim=1)  # (B, N, hidden)
-        dev = None
-        if self.lin_spread is not None or (skip is not None and self.skip_contrast is not None):
-            dev = view_deviation(h_views, mean)  # (B, V, N, hidden)
-        return self._pool_skip(skip, h_views, dev), self._combine(mean, dev)
-
-    def _pool_skip(self, skip: torch.Tensor | None, h_views: torch.Tensor,
-                   dev: torch.Tensor | None) -> torch.Tensor | None:
-        """(B, V, N, K) per-view skip logits -> (B, N, K): their mean, or with ``skip_gate`` their softmax-weighted
-        sum, each view's weight scored from its own state ``h_views`` (B, V, N, hidden) where the views meet, plus
-        with ``skip_contrast`` from its absolute deviation ``dev`` (B, V, N, hidden) from the views' mean."""
+    def _pool_skip(self, skip: torch.Tensor | None, h_views: torch.Tensor) -> torch.Tensor | None:
+        """(B, V, N, K) per-view skip logits -> (B, N, K): their mean, or with ``skip_gate`` their sum weighted by
+        :meth:`view_weights` of the views' states ``h_views`` (B, V, N, hidden) where they meet."""
         if skip is None:
             return None
         if self.skip_gate is None:
             return skip.mean(dim=1)
-        return (self.view_weights(h_views, dev).to(skip.dtype) * skip).sum(dim=1)
+        return (self.view_weights(h_views).to(skip.dtype) * skip).sum(dim=1)
 
-    def view_weights(self, h_views: torch.Tensor, dev: torch.Tensor | None) -> torch.Tensor:
-        """The learned pool's weights of the views (B, V, N, 1), summing to 1 over V, in the states' dtype (float32
-        for half precision) (:meth:`_pool_skip`; ``benchmarks/view_weights.py`` records them)."""
+    def view_weights(self, h_views: torch.Tensor) -> torch.Tensor:
+        """The learned pool's weights of the views (B, V, N, 1): a softmax over V of ``skip_gate`` of each view's
+        state (B, V, N, hidden), in the states' dtype (float32 for half precision)."""
         scores = self.skip_gate(h_views)  # (B, V, N, 1)
-        if self.skip_contrast is not None:
-            scores = scores + self.skip_contrast(dev)  # (B, V, N, 1)
         if scores.dtype in (torch.float16, torch.bfloat16):
             scores = scores.float()  # the softmax in float32 under autocast
         return torch.softmax(scores, dim=1)
 
-    def _combine(self, mean: torch.Tensor, dev: torch.Tensor | None) -> torch.Tensor:
-        """The views' mean state (B, N, hidden), plus with ``lin_spread`` a linear map of the mean over views of
-        their absolute deviations ``dev`` (B, V, N, hidden) from it."""
-        if self.lin_spread is None:
-            return mean
-        return mean + self.lin_spread(dev.mean(dim=1))  # spread (B, N, hidden): 0 where the views agree (or V = 1)
-
     def forward(self, x: torch.Tensor, z_terms: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """
         Args:
-            x: (B, V, N, d_in) point encodings in each source view's frame, with ``d_gravity`` channels of gravity
-                cues appended (:func:`viewseg.model.encoding.gravity_encoding`) when the field has them.
+            x: (B, V, N, d_in) point encodings in each source view's frame.
             z_terms: (B, V, N, latent_dim) latent terms (:meth:`latent_terms` or the sampled projected map + bias).
         Returns:
             rgb (B, N, 3) in [0, 1], sigma (B, N) >= 0, semantic logits (B, N, K).
@@ -263,8 +189,9 @@ class ResnetFC(nn.Module):
             rgb_h = self.rgb_head[-1](h)
             sem_h = self.sem_head[-1](h)
         else:
-            h, skip = self._before_meet(x, z_terms)  # (B, V, N, hidden), (B, V, N, K) or None
-            skip, h = self._meet(skip, h)  # (B, N, K), (B, N, hidden)
+            h_views, skip = self._before_meet(x, z_terms)  # (B, V, N, hidden), (B, V, N, K) or None
+            h = h_views.mean(dim=1)  # (B, N, hidden): where the views meet
+            skip = self._pool_skip(skip, h_views)  # (B, N, K) or None
             for block in self.trunk[self.combine_layer:]:
                 h = block(h)
             rgb_h, sem_h = h, h

@@ -73,8 +73,11 @@ def load_method(checkpoint, method: str | None = None, overrides: dict[str, Any]
 
     ``method`` evaluates the weights as another method that shares them (e.g. ``cloudseg`` or ``oracle`` from a
     ``seg2d`` run); ``overrides`` set fields of that method's config (e.g. ``{"depth_source": "true"}``).
-    The encoder is built without pretrained weights (they come from the checkpoint).
+    The encoder is built without pretrained weights (they come from the checkpoint). The method's retired
+    settings (``retired_options``) are dropped from the saved config where off; a checkpoint with one switched on
+    is a CheckpointError naming the option and the tag of its code (:mod:`viewseg.core.retired`).
     """
+    from viewseg.core.retired import RetiredOptionError, drop_retired
     from viewseg.model.checkpoint import CheckpointError, load_checkpoint
 
     ckpt = load_checkpoint(checkpoint)
@@ -83,7 +86,12 @@ def load_method(checkpoint, method: str | None = None, overrides: dict[str, Any]
     cls, base = method_class(name), method_class(trained)
     if not issubclass(cls, base):
         raise CheckpointError(f"{ckpt.path}: holds a {trained!r} model, which cannot be evaluated as {name!r}")
-    values = dict(ckpt.config.get("model", {}), **(overrides or {}))
+    retired = [dataclasses.replace(r, key=f"model.{r.key}") for r in cls.retired_options]
+    try:
+        saved = drop_retired(ckpt.config, retired, str(ckpt.path))
+    except RetiredOptionError as e:
+        raise CheckpointError(str(e)) from None
+    values = dict(saved.get("model", {}), **(overrides or {}))
     if "encoder_weights" in values:
         values["encoder_weights"] = None  # the weights come from the checkpoint: no download
     try:

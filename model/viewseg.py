@@ -13,9 +13,9 @@ from torch import nn
 from torch.profiler import record_function
 
 from viewseg.core.camera_torch import pixel_grid, rays_for_pixels, rotate_to_camera, world_to_camera
-from viewseg.model.config import ModelConfig
+from viewseg.model.config import RETIRED, ModelConfig
 from viewseg.model.encoder import FEATURE_STRIDE, SegmentationEncoder
-from viewseg.model.encoding import GRAVITY_DIM, encoding_dim, gravity_encoding, point_encoding
+from viewseg.model.encoding import encoding_dim, point_encoding
 from viewseg.model.inference import InferenceConfig, PassRunner, render_chunk
 from viewseg.model.method import Method, TargetPrediction
 from viewseg.model.mlp import ResnetFC
@@ -34,6 +34,9 @@ class ViewSeg(nn.Module, Method):
 
     config_cls = ModelConfig
     trains_on = "pairs"
+    retired_options = RETIRED
+    zero_start_layers = ("skip_gate",)
+    """The learned view gates: ``--init-from`` a ``semantic_skip_pool=mean`` run starts them at zero, the mean."""
 
     def __init__(self, cfg: ModelConfig):
         super().__init__()
@@ -72,9 +75,6 @@ class ViewSeg(nn.Module, Method):
             density_activation=cfg.density_activation,
             semantic_skip=cfg.semantic_skip,
             semantic_skip_pool=cfg.semantic_skip_pool,
-            view_spread=cfg.view_spread,
-            feature_blur=cfg.feature_blur,
-            d_gravity=GRAVITY_DIM if cfg.gravity_cues else 0,
         )
 
     def mlp(self, fine: bool) -> ResnetFC:
@@ -108,14 +108,9 @@ class ViewSeg(nn.Module, Method):
 
     # ------------------------------------------------------------------------------------------ point queries
     def _latent_map(self, feats: SourceFeatures, fine: bool) -> tuple[torch.Tensor, torch.Tensor]:
-        """Apply a pass's stacked lin_z to the feature maps (see :mod:`viewseg.model.mlp`), then with
-        ``model.feature_blur`` its blur mix (:mod:`viewseg.model.feature_blur`): (B, V, L, h, w), (L,)."""
-        mlp = self.mlp(fine)
-        weight, bias = mlp.latent_projection()  # (L, C), (L,)
-        maps = torch.einsum("lc,bvchw->bvlhw", weight, feats.features)  # (B, V, L, h, w)
-        if mlp.latent_blur is not None:
-            maps = mlp.latent_blur(maps)  # mixed with a box-blurred copy (model.feature_blur)
-        return maps, bias
+        """Apply a pass's stacked lin_z to the feature maps (see :mod:`viewseg.model.mlp`): (B, V, L, h, w), (L,)."""
+        weight, bias = self.mlp(fine).latent_projection()  # (L, C), (L,)
+        return torch.einsum("lc,bvchw->bvlhw", weight, feats.features), bias  # (B, V, L, h, w), (L,)
 
     def _latent_maps(self, feats: SourceFeatures) -> _LatentMaps:
         """Both passes' projected maps, computed once per encoding (render_image reuses them over chunks)."""
@@ -135,9 +130,8 @@ class ViewSeg(nn.Module, Method):
     def _point_inputs(self, latent: tuple[torch.Tensor, torch.Tensor], feats: SourceFeatures, src_K: torch.Tensor,
                       src_c2w: torch.Tensor, points: torch.Tensor,
                       viewdirs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """The implicit function's inputs at points (B, R, S, 3): the point encodings (B, V, R*S, d_in), with
-        ``model.gravity_cues`` the gravity cues appended, and the sampled latent terms (B, V, R*S, L), in the dtype
-        of the pass's maps ``latent``."""
+        """The implicit function's inputs at points (B, R, S, 3): the point encodings (B, V, R*S, d_in) and the
+        sampled latent terms (B, V, R*S, L), in the dtype of the pass's maps ``latent``."""
         b, r, s, _ = points.shape
         maps, bias = latent
         with record_function("viewseg.feature_sampling"):
@@ -146,18 +140,8 @@ class ViewSeg(nn.Module, Method):
             z_terms = sample_features(maps, grid, valid, offset=bias)  # (B, V, R*S, L): lin_z terms incl. bias
         with record_function("viewseg.mlp"):
             x = self._encode_points(points_cam, viewdirs, src_c2w, s)  # (B, V, R*S, d_in)
-            if self.cfg.gravity_cues:  # appended: (B, V, R*S, d_in + GRAVITY_DIM)
-                x = torch.cat([x, gravity_encoding(points, viewdirs, src_c2w[:, :, :3, 3])], dim=-1)
         dtype = maps.dtype  # the MLP's (a bf16 copy gets bf16 maps, :mod:`viewseg.model.inference`)
         return x.to(dtype), z_terms.to(dtype)
-
-    def gate_weights(self, feats: SourceFeatures, src_K: torch.Tensor, src_c2w: torch.Tensor,
-                     points: torch.Tensor, viewdirs: torch.Tensor, fine: bool = False) -> torch.Tensor:
-        """The pass's learned pool weights of the views (B, V, R) at world points (B, R, 3) seen along unit
-        directions viewdirs (B, R, 3) (:meth:`query_points`' arguments; ``model.gate_target_weight``)."""
-        x, z_terms = self._point_inputs(self._latent_map(feats, fine), feats, src_K, src_c2w, points[:, :, None],
-                                        viewdirs)  # (B, V, R, d_in), (B, V, R, L)
-        return self.mlp(fine).gate_weights(x, z_terms)  # (B, V, R)
 
     def _query(
         self,
@@ -273,12 +257,10 @@ class ViewSeg(nn.Module, Method):
     # ------------------------------------------------------------------ the method interface (viewseg.model.method)
 
     def loss(self, batch) -> "LossTerms":
-        """The paper's loss (:func:`viewseg.model.losses.pair_loss`) of a batched PairSample (with
-        ``cfg.gate_target_weight``, the view gates' target term on a batch with perturbed cameras)."""
+        """The paper's loss (:func:`viewseg.model.losses.pair_loss`) of a batched PairSample."""
         from viewseg.model.losses import pair_loss
 
-        return pair_loss(self, batch, self.cfg.semantic_weight, self.cfg.depth_weight, self.cfg.gate_target_weight,
-                         self.cfg.gate_target_px)
+        return pair_loss(self, batch, self.cfg.semantic_weight, self.cfg.depth_weight)
 
     def predict(self, sample, src_c2w: torch.Tensor, height: int, width: int) -> TargetPrediction:
         """The target camera of ``sample`` rendered whole from its source views (:func:`render_image`)."""

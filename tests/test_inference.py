@@ -57,7 +57,7 @@ def test_compacted_evaluation_of_every_sample_equals_the_exact_pass(model):
     assert runners[False].points_evaluated == n_rays * 16 and runners[True].points_evaluated == n_rays * 32
 
 
-@pytest.mark.parametrize("pool", ["mean", "learned", "contrast"])
+@pytest.mark.parametrize("pool", ["mean", "learned"])
 def test_fast_path_with_the_semantic_skip_equals_the_exact_pass(pool):
     """The skip's K channels travel in the projected latent maps of the fast path (fp32 runners here) too, and its
     learned view gates see the same per-view states there."""
@@ -68,8 +68,6 @@ def test_fast_path_with_the_semantic_skip_equals_the_exact_pass(pool):
         torch.nn.init.normal_(mlp.lin_sem.weight, std=0.1)
         if mlp.skip_gate is not None:
             torch.nn.init.normal_(mlp.skip_gate.weight, std=0.5)
-        if mlp.skip_contrast is not None:
-            torch.nn.init.normal_(mlp.skip_contrast.weight, std=0.5)
     m.eval()
     fast, exact, _, _ = _fast_and_exact(m, InferenceConfig(precision="fp32", coarse_stages=3, termination=0.0,
                                                            fine_keep=0.0))
