@@ -1,4 +1,5 @@
-"""PLY meshes (Replica's ``mesh.ply`` and ``habitat/mesh_semantic.ply``) and point clouds, through plyfile.
+"""PLY meshes (Replica's ``mesh.ply`` and ``habitat/mesh_semantic.ply``, as :class:`viewseg.core.mesh.Mesh`) and
+point clouds, through plyfile.
 
 Reading (:func:`read_mesh`): plyfile parses the header and the data; a binary face element is read with plyfile's
 fixed-stride path (``known_list_len``, memory-mapped), with the corner count of face 0, and plyfile checks that
@@ -40,31 +41,11 @@ import numpy as np
 from plyfile import PlyData, PlyElement, PlyElementParseError, PlyHeaderParseError, PlyListProperty, PlyProperty
 
 from .io import FileFormatError, atomic_write
+from .mesh import Mesh, vertex_normals
 
 _FACE_LIST_NAMES = ("vertex_indices", "vertex_index")
 #: The header must end within this many bytes (Replica's are ~300 bytes).
 _MAX_HEADER_BYTES = 1 << 20
-
-
-@dataclass
-class PlyMesh:
-    """A polygon mesh as a Replica PLY stores it (N vertices, F faces, P = 3 or 4 corners per face).
-
-    Fields:
-        vertices:   (N, 3) float32 positions.
-        colors:     (N, 3) uint8 RGB.
-        faces:      (F, P) int64 vertex indices; every face has the same corner count.
-        normals:    (N, 3) float32, or None when the file has none.
-        alpha:      (N,) uint8, or None.
-        object_ids: (F,) int64 per-face ``object_id``, or None when the face element has none.
-    """
-
-    vertices: np.ndarray
-    colors: np.ndarray
-    faces: np.ndarray
-    normals: np.ndarray | None = None
-    alpha: np.ndarray | None = None
-    object_ids: np.ndarray | None = None
 
 
 # ----------------------------------------------------------------------------------------------- header
@@ -375,7 +356,7 @@ def _face_indices(face: np.ndarray, layout: _Layout, path: Path) -> np.ndarray:
     return np.stack(col).astype(np.int64)
 
 
-def _build_mesh(vertex: np.ndarray, face: np.ndarray, layout: _Layout, path: Path) -> PlyMesh:
+def _build_mesh(vertex: np.ndarray, face: np.ndarray, layout: _Layout, path: Path) -> Mesh:
     vertices = np.stack([vertex["x"], vertex["y"], vertex["z"]], axis=1).astype(np.float32)  # (N, 3)
     bad = ~np.isfinite(vertices).all(axis=1)
     if bad.any():
@@ -399,11 +380,11 @@ def _build_mesh(vertex: np.ndarray, face: np.ndarray, layout: _Layout, path: Pat
             f"({int(bad.sum())} such faces)"
         )
     object_ids = face["object_id"].astype(np.int64) if layout.has_object_id else None  # (F,)
-    return PlyMesh(vertices=vertices, colors=colors, faces=faces, normals=normals, alpha=alpha,
+    return Mesh(vertices=vertices, colors=colors, faces=faces, normals=normals, alpha=alpha,
                    object_ids=object_ids)
 
 
-def read_mesh(path: str | os.PathLike) -> PlyMesh:
+def read_mesh(path: str | os.PathLike) -> Mesh:
     """Read a Replica-style PLY mesh (see the module docstring for what is accepted).
 
     Returns float32 vertices/normals, uint8 colours/alpha, int64 faces (F, 3|4) and int64 object ids (or None
@@ -435,23 +416,6 @@ def read_mesh(path: str | os.PathLike) -> PlyMesh:
 
 
 # ----------------------------------------------------------------------------------------------- writing
-
-
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals (N, 3) float32; vertices on no face (or degenerate ones) get 0.
-
-    Quads ``[a, b, c, d]`` count as the triangles ``[a, b, c], [a, c, d]`` (habitat-sim's split).
-    """
-    faces = np.asarray(faces)
-    if faces.shape[1] == 4:
-        faces = np.stack([faces[:, [0, 1, 2]], faces[:, [0, 2, 3]]], axis=1).reshape(-1, 3)  # (2F, 3)
-    v = np.asarray(vertices, np.float64)
-    fn = np.cross(v[faces[:, 1]] - v[faces[:, 0]], v[faces[:, 2]] - v[faces[:, 0]])  # (T, 3), |fn| = 2 * area
-    acc = np.zeros_like(v)
-    for corner in range(3):
-        np.add.at(acc, faces[:, corner], fn)
-    norm = np.linalg.norm(acc, axis=1, keepdims=True)
-    return np.divide(acc, norm, out=np.zeros_like(acc), where=norm > 0).astype(np.float32)
 
 
 def _uint8_array(a, shape: tuple[int, ...], name: str) -> np.ndarray:

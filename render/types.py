@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from viewseg.scenes.types import Mesh
+from viewseg.core.mesh import Mesh
 
 #: Instance id of pixels where no face is seen (Replica never gives an object id 0 to a real object).
 NO_HIT_INSTANCE = 0

@@ -35,12 +35,13 @@ from typing import Any, Iterable
 import numpy as np
 
 from viewseg.core.io import FileFormatError, write_text
+from viewseg.core.mesh import Mesh
 from viewseg.core.rotations import quat_to_matrix
 from viewseg.core.ply import read_mesh, write_mesh
 from viewseg.labelmaps.replica import REPLICA_CLASS_IDS, REPLICA_CLASSES, REPLICA_PSEUDO_CLASSES
 
 from .errors import SceneFormatError
-from .types import Mesh, ReplicaScene, SemanticInfo, SemanticObject
+from .types import ReplicaScene, SemanticInfo, SemanticObject
 
 #: Paths inside a scene folder.
 MESH_PLY = Path("mesh.ply")
@@ -67,11 +68,9 @@ def read_ply(path: str | os.PathLike) -> Mesh:
         SceneFormatError: the file is missing, not a PLY, malformed, truncated or inconsistent.
     """
     try:
-        m = read_mesh(path)
+        return read_mesh(path)
     except FileFormatError as e:
         raise SceneFormatError(e.path, e.problem) from None
-    return Mesh(vertices=m.vertices, colors=m.colors, faces=m.faces, normals=m.normals, alpha=m.alpha,
-                object_ids=m.object_ids)
 
 
 def write_ply(path: str | os.PathLike, mesh: Mesh) -> None:

@@ -14,48 +14,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
+from viewseg.core.mesh import Mesh
 
-
-@dataclass
-class Mesh:
-    """A polygon mesh as stored in a Replica PLY.
-
-    Fields (N vertices, F faces, P = 3 or 4 corners per face):
-        vertices:   (N, 3) float32, metres, Replica world (Z-up).
-        normals:    (N, 3) float32 unit normals, or None when the file has none.
-        colors:     (N, 3) uint8 RGB (alpha, if the file has it, is in ``alpha``).
-        alpha:      (N,) uint8 or None.
-        faces:      (F, P) int64 vertex indices; all faces of one mesh have the same corner count.
-        object_ids: (F,) int64 instance id per face (only ``habitat/mesh_semantic.ply``), else None.
-    """
-
-    vertices: np.ndarray
-    colors: np.ndarray
-    faces: np.ndarray
-    normals: np.ndarray | None = None
-    alpha: np.ndarray | None = None
-    object_ids: np.ndarray | None = None
-
-    @property
-    def num_faces(self) -> int:
-        return int(self.faces.shape[0])
-
-    def triangles(self) -> tuple[np.ndarray, np.ndarray | None]:
-        """Split faces into triangles the way habitat-sim does.
-
-        A quad ``[a, b, c, d]`` becomes ``[a, b, c], [a, c, d]``; both triangles keep the quad's object id.
-
-        Returns:
-            tris: (T, 3) int64 vertex indices, T = F (triangles) or 2F (quads); triangles ``2i, 2i+1`` come from quad i.
-            tri_object_ids: (T,) int64, or None when the mesh has no object ids.
-        """
-        f = self.faces
-        if f.shape[1] == 3:
-            return f, self.object_ids
-        tris = np.stack([f[:, [0, 1, 2]], f[:, [0, 2, 3]]], axis=1).reshape(-1, 3)  # (2F, 3)
-        ids = None if self.object_ids is None else np.repeat(self.object_ids, 2)  # (2F,)
-        return tris, ids
+__all__ = ["Mesh", "ReplicaScene", "SemanticInfo", "SemanticObject"]  # Mesh: the one mesh record, from core
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,8 @@ from viewseg.core.io import (
     write_png,
     write_text,
 )
-from viewseg.core.ply import PlyMesh, read_mesh, write_mesh, write_vertex_ply
+from viewseg.core.mesh import Mesh
+from viewseg.core.ply import read_mesh, write_mesh, write_vertex_ply
 from viewseg.data import images
 
 # ----------------------------------------------------------------------------------------------- atomic writes
@@ -197,7 +198,7 @@ def test_core_ply_mesh_round_trip_and_errors(tmp_path):
     col = np.full((4, 3), 7, np.uint8)
     write_mesh(tmp_path / "m.ply", v, col, np.array([[0, 1, 2, 3]]), object_ids=np.array([9]))
     m = read_mesh(tmp_path / "m.ply")
-    assert isinstance(m, PlyMesh) and m.faces.tolist() == [[0, 1, 2, 3]] and m.object_ids.tolist() == [9]
+    assert isinstance(m, Mesh) and m.faces.tolist() == [[0, 1, 2, 3]] and m.object_ids.tolist() == [9]
     np.testing.assert_allclose(m.normals, [[0, 0, 1]] * 4, atol=1e-6)
     (tmp_path / "bad.ply").write_bytes(b"ply\nformat ascii 1.0\n")
     with pytest.raises(FileFormatError, match=r"bad\.ply: bad PLY header.*end_header") as err:

@@ -22,10 +22,11 @@ import numpy as np
 from tqdm import tqdm
 
 from viewseg.core.io import write_json
+from viewseg.core.mesh import Mesh
 from viewseg.labelmaps.replica import REPLICA_CLASS_IDS
 from viewseg.scenes.preview import write_preview
 from viewseg.scenes.replica_io import make_semantic_info, write_replica_scene
-from viewseg.scenes.types import Mesh, ReplicaScene, SemanticObject
+from viewseg.scenes.types import ReplicaScene, SemanticObject
 
 from . import materials as mt
 from .assembly import Assembly
