@@ -12,7 +12,7 @@ in the same run (float32 peak for float32 rows, bfloat16 peak for bfloat16 rows)
 step of the fastest and the plain variant: encoder, feature sampling, MLP, rendering, backward.
 
     python benchmarks/train_bench.py [--settings cpu-small pixelnerf] [--steps 2] [--rounds 2]
-    python benchmarks/train_bench.py --settings cpu-quality cpu-quality+model.view_spread=true cpu-quality
+    python benchmarks/train_bench.py --settings cpu-quality cpu-quality+model.n_fine=16 cpu-quality
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ def setting(name: str, paper_rays: int):
     from viewseg.core.config import apply_overrides
     from viewseg.train.config import preset
 
-    if "+" in name:  # PRESET+KEY=VALUE,KEY=VALUE: a preset with overrides, e.g. cpu-quality+model.view_spread=true
+    if "+" in name:  # PRESET+KEY=VALUE,KEY=VALUE: a preset with overrides, e.g. cpu-quality+model.n_fine=16
         base, sets = name.split("+", 1)
         return apply_overrides(setting(base, paper_rays), sets.split(","))
     if name == "pixelnerf":
@@ -133,7 +133,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--settings", nargs="+", default=["cpu-small", "pixelnerf"],
                     help="presets (cpu-tiny, cpu-small, cpu-quality, paper) and/or pixelnerf, each optionally with "
-                         "overrides: PRESET+KEY=VALUE[,KEY=VALUE...] (e.g. cpu-quality+model.view_spread=true); "
+                         "overrides: PRESET+KEY=VALUE[,KEY=VALUE...] (e.g. cpu-quality+model.n_fine=16); "
                          "list the plain setting again after it to re-time it in the same run")
     ap.add_argument("--variants", nargs="+", default=[v.name for v in VARIANTS], choices=[v.name for v in VARIANTS],
                     help="speed options to compare")
