@@ -444,26 +444,6 @@ def test_noisy_sources_perturb_only_source_rotations(tiny_dataset_dir):
     assert camera_noise(PRESETS["cpu-tiny"]) is None
 
 
-def test_exact_source_rays_start_from_the_true_cameras(tiny_dataset_dir):
-    """data.camera_noise_source_rays=exact: features see the perturbed cameras, the source-view rays the true ones
-    (each ray through its own pixel of its true view); the default starts them from the perturbed cameras."""
-    ds = PairDataset(tiny_dataset_dir, image_size=(64, 48), rays_per_image=6, source_rays_per_image=3)
-    b = collate_pairs([ds[0], ds[1]])
-    noise = CameraNoise(10.0, 0.0, seed=3)
-    noisy, exact = noisy_sources(b, noise, step=5), noisy_sources(b, noise, step=5, source_rays="exact")
-    assert noisy.src_ray_c2w is None and torch.equal(exact.src_ray_c2w, b.src_c2w)
-    assert torch.equal(exact.src_c2w, noisy.src_c2w) and not torch.equal(exact.src_c2w, b.src_c2w)
-    r_clean, r_noisy, r_exact = make_rays(b), make_rays(noisy), make_rays(exact)
-    assert torch.equal(r_exact.dirs, r_clean.dirs) and torch.equal(r_exact.origins, r_clean.origins)
-    assert torch.equal(r_noisy.dirs[:, :6], r_clean.dirs[:, :6])  # the target's rays are exact either way
-    assert not torch.allclose(r_noisy.dirs[:, 6:], r_clean.dirs[:, 6:])
-    again = noisy_sources(exact, noise, step=6, source_rays="exact")  # perturbing again keeps the true cameras
-    assert torch.equal(again.src_ray_c2w, b.src_c2w)
-    with pytest.raises(ConfigError, match="camera_noise_source_rays"):
-        validate(dataclasses.replace(PRESETS["cpu-tiny"], data=dataclasses.replace(
-            PRESETS["cpu-tiny"].data, camera_noise_source_rays="true")))
-
-
 def test_camera_noise_fraction_picks_steps_reproducibly():
     base = PRESETS["cpu-tiny"]
 
@@ -482,19 +462,6 @@ def test_camera_noise_fraction_picks_steps_reproducibly():
     for bad in (-0.1, 1.5):
         with pytest.raises(ConfigError, match="camera_noise_fraction"):
             validate(cfg(bad))
-
-
-def test_camera_noise_ramp_scales_the_bounds():
-    cfg = dataclasses.replace(PRESETS["cpu-tiny"], data=dataclasses.replace(
-        PRESETS["cpu-tiny"].data, camera_noise_deg=10.0, camera_noise_translation=0.2, camera_noise_ramp_steps=40))
-    seed = cfg.optim.seed
-    assert camera_noise(cfg, 0) is None  # the ramp starts from exact cameras
-    assert camera_noise(cfg, 10) == CameraNoise(2.5, 0.05, seed)
-    assert camera_noise(cfg, 40) == camera_noise(cfg, 400) == camera_noise(cfg) == CameraNoise(10.0, 0.2, seed)
-    flat = dataclasses.replace(cfg, data=dataclasses.replace(cfg.data, camera_noise_ramp_steps=0))
-    assert camera_noise(flat, 0) == CameraNoise(10.0, 0.2, seed)  # no ramp: full noise from the first step
-    with pytest.raises(ConfigError, match="camera_noise_ramp_steps"):
-        validate(dataclasses.replace(cfg, data=dataclasses.replace(cfg.data, camera_noise_ramp_steps=-1)))
 
 
 def test_camera_noise_reaches_training(tiny_dataset_dir, tmp_path):

@@ -7,8 +7,8 @@ uninterrupted one.
   (DistributedSampler), the ray pixels drawn per (seed, epoch, item) by :class:`viewseg.data.pairs.PairDataset`;
   state = epoch and batch within it.
 * :class:`ViewBatches` (``trains_on = "views"``): the views of step ``s`` drawn with
-  ``numpy.random.default_rng([seed, s])`` (with replacement only when a batch is larger than the dataset), and with
-  ``data.hflip`` which of them are mirrored (:func:`flip_views`) from the same generator; no state.
+  ``numpy.random.default_rng([seed, s])`` (with replacement only when a batch is larger than the dataset); no
+  state.
 
 A bad dataset file met while loading a batch raises its own error (:class:`viewseg.data.images.ImageFileError`,
 :class:`viewseg.data.layout.DatasetFolderError`, naming the file) in the training process, also when the batch was
@@ -27,7 +27,7 @@ from viewseg.data.images import ImageFileError
 from viewseg.data.layout import DatasetFolderError
 from viewseg.data.pairs import PairDataset, collate_pairs
 from viewseg.data.release import ReleaseOptions
-from viewseg.data.views import ViewBatch, ViewDataset
+from viewseg.data.views import ViewDataset
 
 
 def release_options(d) -> ReleaseOptions:
@@ -142,15 +142,6 @@ class PairBatches:
         return self.dataset.sample(0, epoch=0, include_full_target=True)
 
 
-def flip_views(batch: ViewBatch, flip: torch.Tensor) -> ViewBatch:
-    """``batch`` with the views where ``flip`` (B,) bool is set mirrored left-right: RGB (B, 3, H, W), labels and
-    depth (B, H, W) along their last axis (a 2D augmentation: a mirrored view has no matching camera)."""
-    def mirror(t: torch.Tensor) -> torch.Tensor:
-        m = flip.view(-1, *([1] * (t.dim() - 1)))
-        return torch.where(m, t.flip(-1), t)
-    return ViewBatch(mirror(batch.rgb), mirror(batch.semantic), mirror(batch.depth))
-
-
 class ViewBatches:
     """Batches of :class:`viewseg.data.views.ViewBatch` for the training run ``cfg``."""
 
@@ -159,7 +150,7 @@ class ViewBatches:
     def __init__(self, cfg, rank: int, world_size: int, pin_memory: bool):
         d, o = cfg.data, cfg.optim
         self.dataset = ViewDataset(d.root, d.scenes, d.label_set, d.width, d.height, release_options(d))
-        self.seed, self.batch_size, self.rank, self.hflip = o.seed, o.batch_size, rank, d.hflip
+        self.seed, self.batch_size, self.rank = o.seed, o.batch_size, rank
 
     def describe(self) -> str:
         return f"{len(self.dataset)} views of {len(self.dataset.scenes)} scene(s)"
@@ -174,10 +165,7 @@ class ViewBatches:
         key = [self.seed, step] if self.rank == 0 else [self.seed, step, self.rank]
         rng = np.random.default_rng(key)
         ids = rng.choice(len(self.dataset), self.batch_size, replace=self.batch_size > len(self.dataset))
-        batch = self.dataset.batch(ids)
-        if self.hflip:
-            batch = flip_views(batch, torch.from_numpy(rng.random(len(ids)) < 0.5))
-        return batch
+        return self.dataset.batch(ids)
 
     def log_fields(self) -> dict:
         return {}

@@ -20,6 +20,7 @@ import yaml
 
 from viewseg.core.config import (ConfigError, add_config_arguments, add_set_arguments, apply_overrides,
                                  config_from_args, config_keys, config_to_yaml, describe_config)
+from viewseg.core.retired import RetiredOptionError
 
 from .config import PRESET_HELP, PRESETS, preset, run_config_from_yaml
 
@@ -31,8 +32,7 @@ SEG2D_FLAGS = {"--scenes": "data.scenes", "--backbone": "model.backbone", "--enc
                "--label-set": "data.label_set", "--width": "data.width", "--height": "data.height",
                "--steps": "optim.steps", "--batch-size": "optim.batch_size", "--lr": "optim.lr",
                "--depth-weight": "model.depth_weight", "--seed": "optim.seed",
-               "--checkpoint-every": "optim.checkpoint_every", "--device": "device", "--threads": "cpu_threads",
-               "--hflip": "data.hflip"}
+               "--checkpoint-every": "optim.checkpoint_every", "--device": "device", "--threads": "cpu_threads"}
 """The options of ``viewseg-train-2d`` (its earlier option names), generated from the seg2d run config's fields."""
 
 COMMANDS = {
@@ -108,7 +108,9 @@ def resolve_config(args: argparse.Namespace, classes_follow_label_set: bool = Fa
     saved = args.out / "config.yaml"
     if args.resume and saved.is_file():
         try:
-            cfg = run_config_from_yaml(saved.read_text())
+            cfg = run_config_from_yaml(saved.read_text(), str(saved))
+        except RetiredOptionError:
+            raise
         except (ConfigError, yaml.YAMLError, UnicodeDecodeError) as e:
             raise ConfigError(f"{saved}: not a run config ({str(e).splitlines()[0] if str(e) else e!r})") from None
     else:

@@ -19,11 +19,14 @@ from dataclasses import dataclass, field
 import yaml
 
 from viewseg.core.config import ConfigError, config_from_dict
+from viewseg.core.retired import Retired, drop_retired
 from viewseg.data.release import DEPTH_UNITS as RELEASE_DEPTH_UNITS, SPLITS as RELEASE_SPLITS
 from viewseg.labelmaps import LABEL_SET_NAMES, get_label_set
 from viewseg.model import ModelConfig
+from viewseg.model.config import RETIRED as MODEL_RETIRED
 from viewseg.model.seg2d import Seg2DConfig
 from viewseg.model.encoder import IMAGE_MULTIPLE
+from viewseg.trajectories.noise import CameraNoise
 
 #: Autocast dtypes of ``TrainConfig.amp_dtype``.
 AMP_DTYPES = ("auto", "bf16", "fp16")
@@ -31,15 +34,17 @@ AMP_DTYPES = ("auto", "bf16", "fp16")
 #: ``OptimConfig.lr_schedule`` values.
 LR_SCHEDULES = ("constant", "cosine")
 
-#: ``DataConfig.camera_noise_source_rays`` values: where the source-view rays of a noisy training step start.
-NOISE_SOURCE_RAYS = ("noisy", "exact")
-
-#: Settings that act only on the training steps with perturbed source cameras: a run without source-camera noise
-#: (``data.camera_noise_deg`` and ``data.camera_noise_translation`` 0) trains the same whatever their values (tested),
-#: so a variant of noise-aware training made of them shares its clean-trained model with the recipe it changes
-#: (``benchmarks/finetune_variants.py --noisy-variant``).
-NOISY_STEP_KEYS = ("data.camera_noise_ramp_steps", "data.camera_noise_fraction", "data.camera_noise_source_rays",
-                   "model.gate_target_weight", "model.gate_target_px")
+#: The training stage's retired experiments (:mod:`viewseg.core.retired`): the model's
+#: (:data:`viewseg.model.config.RETIRED`, under ``model.``) and the trainer's own, each at the value that trains
+#: what the trainer does now. A config.yaml or checkpoint with one of them switched on is refused
+#: (:func:`saved_config`).
+RETIRED: tuple[Retired, ...] = (
+    *(dataclasses.replace(r, key=f"model.{r.key}") for r in MODEL_RETIRED),
+    Retired("data.camera_noise_ramp_steps", off=0),
+    Retired("data.camera_noise_source_rays", off="noisy"),
+    Retired("data.hflip", off=False),
+    Retired("optim.zero_start_lr_scale", off=1.0),
+)
 
 
 @dataclass
@@ -81,27 +86,10 @@ class DataConfig:
     target camera stays exact. 0 = exact cameras."""
     camera_noise_translation: float = 0.0
     """Also shift each source camera centre by U[-t, t] metres along its own axes during training (0 = off)."""
-    camera_noise_ramp_steps: int = 0
-    """Noise curriculum: the bounds a and t grow linearly from 0 at step 0 to their full values at this step and
-    stay there (0 = full noise from the first step). The paper uses full noise throughout; a ramp lets a fine-tuning
-    learn the new rooms' objects from aligned features before it has to cope with misaligned ones."""
     camera_noise_fraction: float = 1.0
     """The fraction of training steps whose source cameras are perturbed (1 = every step, the paper). Each step is
     in or out by its own draw, seeded with ``optim.seed`` and the step, so a resumed run is exact; the other steps
     see exact cameras, from which the new rooms' objects are learnt with aligned features."""
-    camera_noise_source_rays: str = field(default="noisy", metadata={"choices": NOISE_SOURCE_RAYS})
-    """Where the source-view rays start on a noisy step: ``noisy``, from the perturbed cameras (as with real noisy
-    poses, whose true values are unknown; the ray of source view v then meets view v's features exactly where its
-    pixel is, whatever the noise), or ``exact``, from the true cameras while the features are still projected
-    with the perturbed ones, so that every supervised ray meets misaligned features as the target's rays do and as
-    at evaluation (a simulation may know the true poses)."""
-    hflip: bool = False
-    """Single-view training only (methods that train on views, e.g. seg2d): flip each view of a batch left-right
-    (RGB, labels, depth) with probability 1/2, drawn with the step's batch generator so a resumed run is exact. Pair
-    training (ViewSeg) rejects it: a mirrored view would need a mirrored camera. Measured 2026-12-21 on the quality
-    benchmark's seed-0 rooms (README, "The 2D network's recipe"): at 1500 steps the oracle moves by -0.39 mIoU
-    [-1.51, +0.97] and its depth L1 by -0.080 m; with 2500 steps +2.13 [+1.12, +3.15] mIoU, but ViewSeg initialised
-    from that network is no better, so the benchmark does not use it."""
 
 
 @dataclass
@@ -117,13 +105,6 @@ class OptimConfig:
     ``lr * final_lr_ratio`` at ``steps``). See :func:`learning_rate`."""
     final_lr_ratio: float = 0.1
     """Where ``cosine`` ends, as a fraction of lr."""
-    zero_start_lr_scale: float = 1.0
-    """Learning-rate multiplier for the layers that weigh and compare the source views, those that start at zero
-    (:data:`viewseg.model.checkpoint.ZERO_START`: ``skip_gate``, ``skip_contrast``, ``lin_spread``), in every run
-    whose model has them: their own Adam parameter group at ``lr x`` this on the same schedule. Adam moves a weight
-    by at most about lr per step, so at 5e-4 a zero-started gate leaves zero by < 0.15 in a 300-step fine-tuning
-    (README, "Fine-tuning variants"). 1 = one learning rate for all (one parameter group, as before); a run
-    resumes only with the parameter groups it was saved with."""
     steps: int = 2000
     """Optimiser steps in total (a resumed run continues up to this)."""
     batch_size: int = 1
@@ -167,7 +148,7 @@ class TrainConfig:
     cpu_amp: bool = True
     """bfloat16 autocast on a CPU whose matrix units run bfloat16 fast (AMX or AVX-512-BF16,
     :func:`viewseg.model.inference.fast_bf16`; elsewhere float32, where bf16 would be slower); losses stay float32.
-    On by default: a fixed-seed 300-step run matched float32 within the run-to-run spread (README, "Training")."""
+    On by default: a fixed-seed 300-step run matched float32 within the run-to-run spread (docs/experiments.md)."""
     compile: bool = False
     """``torch.compile`` the implicit function (forward and backward; inductor needs a C++ compiler on a CPU and
     falls back to eager with a warning). The first steps pay the compilation."""
@@ -211,71 +192,18 @@ CPU_QUALITY = TrainConfig(
                       log_every=10, checkpoint_every=100, keep_every=0, preview_every=500),
     preset="cpu-quality",
 )
-"""cpu-small changed to learn within a CPU budget (benchmarks/quality.py; the ablations in the README):
+"""cpu-small changed to learn within a CPU budget (``benchmarks/quality.py`` pre-trains with it):
 
-* start the encoder from a 2D segmentation run (``--init-encoder-from RUN`` of ``viewseg-train-2d``; the paper's
-  DeepLabv3+ is pretrained on ADE20k, which cannot be downloaded here), and keep training its batch norms
-  (``freeze_encoder_bn`` off, unlike the official code at batch size 1). Measured at 300 pre-training steps
-  (README, "Ablations of cpu-quality"): freezing them cost 2.19 mIoU [1.62, 2.84] and IoU^T 17.7 -> 3.9, with depth
-  unchanged (the 4 source views of a step are the batch norms' batch);
-* softplus densities: with relu, rays whose raw densities all start negative render nothing and get no gradient
-  (relu measured at 300 steps: -0.28 mIoU [-0.56, -0.03], +0.24 m depth L1);
-* 512 target rays with 24 + 24 samples instead of 256 with 32 + 32: more supervised pixels per step (the rooms are
-  small; 24 stratified samples over 0.1-20 m still bracket every surface for the fine pass). Measured at 300 steps:
-  +0.17 mIoU [0.06, 0.27], depth unchanged, for 15-30% more time per step;
-* the semantic skip (``model.semantic_skip``, not in the paper): the semantic logits of every point get the mean
-  over source views of a linear 2D classifier of its sampled features, which ``--init-encoder-from`` copies from
-  the 2D network's classifier, so the field starts from the lifted 2D labels (CloudSeg's idea) and learns where
-  the surfaces are and what to correct. Measured 2026-12-20 (README, "Ablations of cpu-quality"): after 300
-  pre-training steps +1.03 mIoU [0.38, 1.94], IoU^T 10.8 -> 15.7; fine-tuned 300 steps on top, 18.15 vs 13.93
-  mIoU (+4.22 [3.34, 5.20]), depth unchanged (-0.012 m [-0.043, +0.020]): more than the 800 + 300 steps without it;
-* the skip's views weighted by learned gates (``model.semantic_skip_pool=learned``; the mean starts them): a
-  point's logits come mostly from the views that see it. Measured 2026-12-21 on the quality benchmark's seed-0
-  rooms rebuilt on a 2-core Zen 4 VM (bf16 autocast; README, "Learned view weights for the semantic skip"), 300
-  clean fine-tuning steps from a mean-pool pre-trained run, learned vs mean, three training seeds: +0.77 [+0.10,
-  +1.51], +1.97 [+1.18, +2.80], +2.33 [+1.34, +3.34] mIoU (20.07 vs 18.38 on average), depth 0.006-0.026 m
-  better; with the gates in pre-training too, +2.09 [+1.36, +3.00] and +2.08 [+1.28, +2.89] over the mean pool for
-  seeds 0 and 1 (21.25, 19.19 mIoU; +1.32 [+0.56, +2.27] and +0.11 [-0.67, +0.81] over gates in fine-tuning only),
-  so the preset has them in both. The one result against: the same 300 + 300 on the fp32 VM of the previous
-  benchmark table gave 16.89 (one seed), below its mean-pool 18.15, while its gates in fine-tuning only gave 20.00;
-* 50 warm-up steps, then a cosine decay to 0.1 x lr: the fresh implicit function on top of a pretrained encoder
-  diverges less early and settles at the end of short runs. Measured at 300 pre-training steps (README,
-  "Ablations of cpu-quality"): a trade, not a clear win: constant lr gave +0.89 mIoU and +0.078 m depth L1.
-* noise-aware training (``--camera-noise-deg``) perturbs the source cameras on a quarter of the steps only
-  (``data.camera_noise_fraction``; the paper: every step): the exact steps keep learning the new rooms' objects
-  from aligned features. Measured 2026-12-21
-  on the quality benchmark's seed-0 test pairs (README, "Noise on a fraction of the steps"), 300 fine-tuning steps
-  with 10-deg noise after 300 pre-training steps, against the clean-trained model (12.37 mIoU with 10-deg noise,
-  18.15 without): with noise on every step 11.37 / 14.49 (-1.00 [-1.96, -0.06] at 10 deg); on half of the steps
-  12.80 / 17.67 (+0.43 [-0.03, +0.95]); on a quarter 12.70 / 18.96 (+0.33 [-0.09, +0.73] at 10 deg, and +0.81
-  [+0.32, +1.30] without noise). A quarter equals a half under 10-deg
-  noise (-0.10 [-0.47, +0.25]) and beats it without (+1.29 [+0.65, +1.92]). Casting the source-view rays from
-  the true cameras (``data.camera_noise_source_rays=exact``, noise on every step) did not help: -0.14 [-0.80,
-  +0.50] vs every-step noise at 10 deg, -1.06 [-1.92, -0.28] without noise. The same quarter recipe with
-  ``optim.seed=1`` gave 12.08 at 10 deg (-0.29 [-1.18, +0.52] vs clean) and 17.03 without noise (-1.11 [-1.86,
-  -0.25]); against every-step noise it is +2.54 [+1.57, +3.50] without noise but +0.71 [-0.09, +1.49] at 10 deg.
-  Beating clean training, and a quarter over a half, are within one seed's spread (a quarter kept: seed 0
-  favoured it). With the fine-tuning preset (600 steps of :data:`CPU_QUALITY_FINETUNE`, the benchmark's seed-0
-  rooms, 2 threads, measured 2026-12-22) half of the steps lost to a quarter at both levels: 12.24 mIoU at 10 deg
-  and 16.63 without noise, -1.35 [-1.90, -0.76] and -2.95 [-3.73, -2.39] against the quarter's 13.59 and 19.58
-  (and -1.59 [-2.51, -0.70] against clean training at 10 deg).
+* the encoder starts from a 2D segmentation run (``--init-encoder-from RUN`` of ``viewseg-train-2d``; without it
+  the encoder is random) and its batch norms keep training (``model.freeze_encoder_bn`` off);
+* softplus densities (with relu, rays whose raw densities all start negative get no gradient);
+* 512 target rays with 24 + 24 samples (more supervised pixels per step than 256 with 32 + 32);
+* the semantic skip with learned view gates (``model.semantic_skip``, ``model.semantic_skip_pool=learned``;
+  not in the paper): the field starts from the 2D network's lifted labels;
+* 50 warm-up steps, then a cosine decay to 0.1 x lr;
+* noise-aware training (``--camera-noise-deg``) perturbs a quarter of the steps (``data.camera_noise_fraction``).
 
-Kept from the paper (measured 2026-12-20 at 300 pre-training steps, README "Ablations of cpu-quality"): the
-sampling range 0.1-20 m (0.1-10 m, which still holds the deepest of the benchmark's rooms at 9.1 m and halves the
-spacing of the coarse samples: +0.06 mIoU [-0.14, +0.26], depth +0.012 m [0.002, 0.023]: the depth error is not
-the samples' spacing), the
-semantic weight 0.04 (1.0 changed mIoU by -0.07 [-0.46, +0.38]) and the source-view rays (without them a step takes
-44% less time, but mIoU is 2.35 [1.46, 3.27] lower and IoU^T 10.8 -> 3.7; the paper: -2.8; with 532 steps, more
-time than the preset's 300, still 2.20 [1.37, 3.06] lower and depth 0.138 m worse), and no depth loss (the
-paper's: in 300 fine-tuning steps from the benchmark's pre-trained model, measured 2026-12-21, a depth weight of
-0.3 or 1.0 brought depth L1 from 0.657 to 0.481 or 0.447 m but cost 5.20 and 5.23 mIoU; README, "The 2D
-network's recipe, and a depth loss in fine-tuning"; with ``semantic_weight`` raised to match, 0.3 / 0.3 and
-1.0 / 1.0, depth L1 0.501 and 0.497 m for -0.20 [-0.85, +0.45] and -0.28 [-1.17, +0.48] mIoU, and 0.3 / 0.3 for
-600 steps gained both: the fine-tuning preset :data:`CPU_QUALITY_FINETUNE`; README, "Noise robustness probed at
-test time; the depth loss with a matching semantic weight").
-
-Without ``--init-encoder-from`` the encoder starts from random weights: 2.74 mIoU and 0.27 m depth L1 worse at 300
-steps (the same ablations, both runs with batch norms trained)."""
+The measurements behind each choice, and the levers tried and dropped: docs/experiments.md."""
 
 CPU_QUALITY_FINETUNE = dataclasses.replace(
     CPU_QUALITY, model=dataclasses.replace(CPU_QUALITY.model, depth_weight=0.3, semantic_weight=0.3),
@@ -283,23 +211,8 @@ CPU_QUALITY_FINETUNE = dataclasses.replace(
 """cpu-quality for fine-tuning a cpu-quality run (``--init-from RUN``) on new rooms: the same model and schedule,
 600 steps, and a depth loss (``model.depth_weight`` 0.3, which the paper does not have) with the semantic weight
 raised to match (``model.semantic_weight`` 0.3 instead of the paper's 0.04), so that the depth term does not
-crowd out the labels. Pre-training keeps cpu-quality (no depth loss: a depth weight of 0.1 there cost 3.0 mIoU
-before and 4.26 after fine-tuning, measured with the semantic weight at 0.04).
-
-Measured 2026-12-21 on the quality benchmark's rooms (2-core Zen 4 VM, bf16 autocast; README, "Noise robustness
-probed at test time; the depth loss with a matching semantic weight"), fine-tuning the benchmark's cpu-quality
-pre-trained run, against 300 steps of cpu-quality (seed 0: 21.25 mIoU, depth L1 0.657 m): a depth weight alone
-trades labels for depth (0.1: -1.49 mIoU [-2.52, -0.60], 0.473 m; 0.3: -5.20, 0.481 m); with the semantic weight
-matched, 0.3 / 0.3 gave 21.05 mIoU / 0.501 m at 300 steps and 22.55 / 0.402 m at 600 (+1.30 [+0.37, +2.46]; +1.10
-[+0.58, +1.75] and -0.137 m over 600 steps of cpu-quality); on the rooms of seed 1, 16.40 / 0.389 m at 300 and
-16.09 / 0.363 m at 600 steps, against 15.58 / 0.517 m for 300 steps of cpu-quality. The benchmark fine-tunes with
-this preset (``benchmarks/quality.py --finetune-preset``); its seed-0 run (README, "Quality"), the same settings on
-2 threads instead of 1, gave 20.86 mIoU / 0.417 m: -0.39 [-1.49, +0.79] mIoU and -0.240 m against 300 steps of
-cpu-quality, and -1.69 [-2.31, -1.15] against the 1-thread run, a training spread as large as the gain; with
-``optim.seed`` 1 and 2 (1 thread) 23.34 / 0.421 m and 22.88 / 0.381 m: four runs span 20.86-23.34 mIoU (mean
-22.41) and 0.381-0.421 m (mean 0.405). In the benchmark with ``--train-seeds 3`` (2 threads, measured 2026-12-22)
-seeds 1 and 2 gave 23.33 / 0.405 m and 22.69 / 0.380 m: the three runs average 22.29 mIoU and 0.401 m, +2.87
-[+1.21, +4.53] over CloudSeg with the runs in the interval. What the preset surely buys is depth."""
+crowd out the labels. Pre-training keeps cpu-quality (no depth loss). ``benchmarks/quality.py`` fine-tunes with
+it (``--finetune-preset``); its measurements: docs/experiments.md and docs/quality.md."""
 
 PAPER = TrainConfig(
     model=ModelConfig(backbone="resnet50", num_classes=41, n_coarse=64, n_fine=64),
@@ -329,12 +242,21 @@ def run_config_class(method: str) -> type:
                                       bases=(TrainConfig,))
 
 
-def run_config_from_dict(d: dict):
-    """A run config from a mapping (config.yaml, a checkpoint's config), typed by its ``method``."""
+def saved_config(d: dict, source: str = "") -> dict:
+    """A run config mapping saved by an earlier version (config.yaml, a checkpoint's config) without the
+    :data:`RETIRED` keys it holds at their off values; :class:`viewseg.core.retired.RetiredOptionError` (one line
+    naming ``source``, the key and the git tag of its code) for one switched on. ``d`` is unchanged."""
+    return drop_retired(d, RETIRED, source)
+
+
+def run_config_from_dict(d: dict, source: str = ""):
+    """A run config from a mapping (config.yaml, a checkpoint's config; ``source`` names it in errors), typed by
+    its ``method``; retired keys as :func:`saved_config`."""
     from viewseg.model.registry import UnknownMethodError
 
     if not isinstance(d, dict):
         raise ConfigError(f"a config must be a mapping, got {type(d).__name__}")
+    d = saved_config(d, source)
     try:
         cls = run_config_class(d.get("method", "viewseg"))
     except UnknownMethodError as e:
@@ -342,9 +264,9 @@ def run_config_from_dict(d: dict):
     return config_from_dict(cls, d)
 
 
-def run_config_from_yaml(text: str):
+def run_config_from_yaml(text: str, source: str = ""):
     """Inverse of :func:`viewseg.core.config.config_to_yaml` for a run config of any method."""
-    return run_config_from_dict(yaml.safe_load(text))
+    return run_config_from_dict(yaml.safe_load(text), source)
 
 
 SEG2D = run_config_class("seg2d")(
@@ -381,6 +303,10 @@ def preset(name: str) -> TrainConfig:
     return copy.deepcopy(PRESETS[name])
 
 
+#: The config keys of :class:`~viewseg.trajectories.noise.CameraNoise`'s fields, for its errors.
+_NOISE_KEYS = {"rotation_deg": "data.camera_noise_deg", "translation_m": "data.camera_noise_translation"}
+
+
 def validate(cfg: TrainConfig) -> None:
     """Combinations a run cannot use; ConfigError naming the keys."""
     d, o, m = cfg.data, cfg.optim, cfg.model
@@ -403,27 +329,13 @@ def validate(cfg: TrainConfig) -> None:
                           f"{IMAGE_MULTIPLE} (the encoder's output stride)")
     if d.rays_per_image < 1 or d.source_rays_per_image < 0 or d.num_workers < 0:
         raise ConfigError("need data.rays_per_image >= 1, data.source_rays_per_image >= 0, data.num_workers >= 0")
-    if not (0.0 <= d.camera_noise_deg <= 180.0) or not (0.0 <= d.camera_noise_translation < float("inf")):
-        raise ConfigError(f"need 0 <= data.camera_noise_deg <= 180 and data.camera_noise_translation >= 0 "
-                          f"(got {d.camera_noise_deg}, {d.camera_noise_translation})")
-    if d.camera_noise_ramp_steps < 0:
-        raise ConfigError(f"need data.camera_noise_ramp_steps >= 0 (got {d.camera_noise_ramp_steps})")
+    if problem := CameraNoise.problem(d.camera_noise_deg, d.camera_noise_translation, names=_NOISE_KEYS):
+        raise ConfigError(problem)
     if not 0.0 <= d.camera_noise_fraction <= 1.0:
         raise ConfigError(f"need 0 <= data.camera_noise_fraction <= 1 (got {d.camera_noise_fraction})")
-    if d.camera_noise_source_rays not in NOISE_SOURCE_RAYS:
-        raise ConfigError(f"data.camera_noise_source_rays: {d.camera_noise_source_rays!r} is not one of "
-                          f"{', '.join(NOISE_SOURCE_RAYS)}")
-    if d.hflip:
-        from viewseg.model.registry import method_class
-
-        if method_class(cfg.method).trains_on != "views":
-            raise ConfigError(f"data.hflip: method {cfg.method!r} trains on source-target pairs, whose cameras a "
-                              f"flip would not match; hflip is for single-view training (method seg2d)")
     if o.steps < 0 or o.batch_size < 1 or o.lr <= 0:
         raise ConfigError(f"need optim.steps >= 0, optim.batch_size >= 1, optim.lr > 0 "
                           f"(got {o.steps}, {o.batch_size}, {o.lr})")
-    if o.zero_start_lr_scale <= 0:
-        raise ConfigError(f"need optim.zero_start_lr_scale > 0 (got {o.zero_start_lr_scale})")
     if o.warmup_steps < 0 or not 0.0 <= o.final_lr_ratio <= 1.0 or o.lr_schedule not in LR_SCHEDULES:
         raise ConfigError(f"need optim.warmup_steps >= 0, 0 <= optim.final_lr_ratio <= 1 and optim.lr_schedule in "
                           f"{LR_SCHEDULES} (got {o.warmup_steps}, {o.final_lr_ratio}, {o.lr_schedule!r})")

@@ -10,9 +10,7 @@ camera of the batch is perturbed as in :mod:`viewseg.trajectories.noise`, with a
 process rank and the item, so the noise is fresh at every step, the same in a resumed run, and independent of
 the data order. The model then only knows the noisy poses: features are projected with them and the source-view
 rays start from them (as with real noisy poses, whose true values are unknown); the target camera stays exact.
-``data.camera_noise_ramp_steps`` grows the noise bounds linearly from 0 over the first steps (:func:`camera_noise`);
-``data.camera_noise_fraction`` perturbs only that fraction of the steps (:func:`noisy_step`), and
-``data.camera_noise_source_rays = exact`` starts the source-view rays from the true cameras instead.
+``data.camera_noise_fraction`` perturbs only that fraction of the steps (:func:`noisy_step`).
 
 Devices: ``auto`` takes CUDA when present, with mixed precision (``torch.autocast``, bf16 when the GPU supports
 it, else fp16 with a GradScaler). Under ``torchrun`` (WORLD_SIZE > 1) every process trains a
@@ -65,7 +63,7 @@ from viewseg.model.registry import build_method, method_class
 from viewseg.trajectories.noise import CameraNoise, perturb_batch
 
 from .batches import BATCH_SOURCES
-from .config import TrainConfig, learning_rate, validate
+from .config import TrainConfig, learning_rate, saved_config, validate
 
 
 class RunFolderError(ValueError):
@@ -101,31 +99,19 @@ class DistInfo:
 
 
 
-def make_optimizer(model: torch.nn.Module, lr: float, device: torch.device,
-                   zero_start_lr_scale: float = 1.0) -> torch.optim.Adam:
-    """Adam over all parameters; the fused single-kernel form where torch has one (CPU and CUDA): same update
-    rule, on 2 CPU cores 17 ms instead of 74 ms per step for ViewSeg's 220 tensors (23 M parameters). The
-    optimizer state (and so a checkpoint) is the same either way.
-
-    With ``zero_start_lr_scale`` != 1 (``optim.zero_start_lr_scale``) and a model that has layers named in
-    :data:`~viewseg.model.checkpoint.ZERO_START`, their parameters form a second group whose ``lr_scale`` is that
-    multiplier (:func:`set_learning_rate`); otherwise one group of every parameter, ``lr_scale`` 1."""
+def make_optimizer(model: torch.nn.Module, lr: float, device: torch.device) -> torch.optim.Adam:
+    """Adam over all parameters, one group; the fused single-kernel form where torch has one (CPU and CUDA): same
+    update rule, on 2 CPU cores 17 ms instead of 74 ms per step for ViewSeg's 220 tensors (23 M parameters). The
+    optimizer state (and so a checkpoint) is the same either way."""
     fused = device.type in ("cpu", "cuda")
-    named = list(model.named_parameters())
-    scaled = [p for n, p in named if ckpt_io.is_zero_start(n)] if zero_start_lr_scale != 1.0 else []
-    rest = [p for n, p in named if not (scaled and ckpt_io.is_zero_start(n))]
-    groups = [{"params": rest, "lr_scale": 1.0}]
-    if scaled:
-        groups.append({"params": scaled, "lr_scale": float(zero_start_lr_scale)})
-    return torch.optim.Adam(groups, lr=lr, fused=fused or None)
+    return torch.optim.Adam(model.parameters(), lr=lr, fused=fused or None)
 
 
 def set_learning_rate(optimizer: torch.optim.Optimizer, o, step: int) -> None:
-    """Every parameter group's lr for ``step``: the schedule's (:func:`~viewseg.train.config.learning_rate`) times
-    the group's ``lr_scale`` (:func:`make_optimizer`; 1 for a group without one)."""
+    """The lr of step ``step`` (:func:`~viewseg.train.config.learning_rate`) in every parameter group."""
     lr = learning_rate(o, step)
     for group in optimizer.param_groups:
-        group["lr"] = lr * group.get("lr_scale", 1.0)
+        group["lr"] = lr
 
 def setup_distributed(use_cuda: bool) -> DistInfo:
     """Join the process group torchrun describes in the environment (WORLD_SIZE > 1), else a single process."""
@@ -164,20 +150,15 @@ def amp_dtype(cfg: TrainConfig, device: torch.device) -> torch.dtype | None:
 
 
 def camera_noise(cfg: TrainConfig, step: int | None = None) -> CameraNoise | None:
-    """The training run's source-camera noise at optimiser step ``step`` (0-based; None = at full strength),
-    seeded with ``optim.seed``, or None without noise.
-
-    With ``data.camera_noise_ramp_steps`` = R > 0 the bounds are scaled by ``min(1, step / R)`` (the curriculum of
-    :class:`~viewseg.train.config.DataConfig`); step 0 of a ramp is exact (None). With
-    ``data.camera_noise_fraction`` < 1, the steps that :func:`noisy_step` leaves out are exact (None).
-    """
+    """The training run's source-camera noise at optimiser step ``step`` (0-based; None = the run's setting),
+    seeded with ``optim.seed``, or None without noise. With ``data.camera_noise_fraction`` < 1, the steps that
+    :func:`noisy_step` leaves out are exact (None)."""
     d = cfg.data
-    scale = 1.0 if step is None or d.camera_noise_ramp_steps <= 0 else min(1.0, step / d.camera_noise_ramp_steps)
-    if scale * d.camera_noise_deg <= 0 and scale * d.camera_noise_translation <= 0:
+    if d.camera_noise_deg <= 0 and d.camera_noise_translation <= 0:
         return None
     if step is not None and not noisy_step(cfg, step):
         return None
-    return CameraNoise(scale * d.camera_noise_deg, scale * d.camera_noise_translation, cfg.optim.seed)
+    return CameraNoise(d.camera_noise_deg, d.camera_noise_translation, cfg.optim.seed)
 
 
 def noisy_step(cfg: TrainConfig, step: int) -> bool:
@@ -190,20 +171,11 @@ def noisy_step(cfg: TrainConfig, step: int) -> bool:
     return bool(np.random.default_rng([int(cfg.optim.seed), int(step), 0x6E6F6973]).random() < f)
 
 
-def noisy_sources(batch: PairSample, noise: CameraNoise, step: int, rank: int = 0,
-                  source_rays: str = "noisy") -> PairSample:
-    """The batch with perturbed source cameras for optimiser step ``step`` (0-based) of process ``rank``.
-
-    Item b uses the key ``("train", step, rank, b)``; ``batch.src_c2w`` (B, V, 4, 4) is replaced, and the true
-    cameras are kept as ``src_true_c2w`` (the gates' target, ``model.gate_target_weight``). With
-    ``source_rays="exact"`` (``data.camera_noise_source_rays``) the true cameras are kept as ``src_ray_c2w``, so
-    that the source-view rays start from them (:func:`viewseg.model.losses.make_rays`); nothing else changes.
-    """
+def noisy_sources(batch: PairSample, noise: CameraNoise, step: int, rank: int = 0) -> PairSample:
+    """The batch with perturbed source cameras for optimiser step ``step`` (0-based) of process ``rank``: item b
+    uses the key ``("train", step, rank, b)``; ``batch.src_c2w`` (B, V, 4, 4) is replaced, nothing else."""
     keys = [("train", int(step), int(rank), b) for b in range(batch.src_c2w.shape[0])]
-    true = batch.src_c2w if batch.src_ray_c2w is None else batch.src_ray_c2w  # (B, V, 4, 4)
-    return dataclasses.replace(batch, src_c2w=perturb_batch(batch.src_c2w, noise, keys),  # (B, V, 4, 4)
-                               src_ray_c2w=true if source_rays == "exact" else batch.src_ray_c2w,
-                               src_true_c2w=batch.src_c2w if batch.src_true_c2w is None else batch.src_true_c2w)
+    return dataclasses.replace(batch, src_c2w=perturb_batch(batch.src_c2w, noise, keys))  # (B, V, 4, 4)
 
 
 def _noise_description(d) -> str:
@@ -211,9 +183,7 @@ def _noise_description(d) -> str:
     if not (d.camera_noise_deg or d.camera_noise_translation):
         return ""
     return (f", source-camera noise {d.camera_noise_deg:g} deg / {d.camera_noise_translation:g} m"
-            + (f" (ramped up over {d.camera_noise_ramp_steps} steps)" if d.camera_noise_ramp_steps else "")
-            + (f" on {100 * d.camera_noise_fraction:g}% of the steps" if d.camera_noise_fraction < 1 else "")
-            + (", source-view rays from the exact cameras" if d.camera_noise_source_rays == "exact" else ""))
+            + (f" on {100 * d.camera_noise_fraction:g}% of the steps" if d.camera_noise_fraction < 1 else ""))
 
 
 class _LossModule(torch.nn.Module):
@@ -355,6 +325,12 @@ def _field_defaults(cfg: TrainConfig, sections: tuple[str, ...]) -> dict:
     return {s: dataclasses.asdict(type(getattr(cfg, s))()) for s in sections}
 
 
+def _load_saved(path) -> ckpt_io.Checkpoint:
+    """A checkpoint (file or run folder) whose config is read as :func:`~viewseg.train.config.saved_config`."""
+    ckpt = ckpt_io.load_checkpoint(path)
+    return dataclasses.replace(ckpt, config=saved_config(ckpt.config, str(ckpt.path)))
+
+
 def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_from, progress: bool,
            log: Callable[[str], None]) -> TrainResult:
     from tqdm import tqdm
@@ -367,6 +343,8 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
         raise RunFolderError(f"{run_dir}: holds a run already (checkpoints/{ckpt_io.LAST}); pass --resume to "
                              f"continue it or choose another --out")
     state = ckpt_io.load_checkpoint(last_path) if resume and last_path.exists() else None
+    if state is not None:  # saved before an experiment was retired: its keys dropped, or refused when on
+        state = dataclasses.replace(state, config=saved_config(state.config, str(last_path)))
     if resume and state is None:
         log(f"resume: no checkpoint in {run_dir / 'checkpoints'}, starting from step 0")
     # the method first: another method's run differs in every model field, and "is a 'seg2d' run" says why
@@ -388,22 +366,12 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
     model = build_method(cfg.method, cfg.model).to(device)
     if method_cls.reseed_per_rank:
         torch.manual_seed(o.seed + 1 + info.rank)
-    optimizer = make_optimizer(model, o.lr, device, o.zero_start_lr_scale)
+    optimizer = make_optimizer(model, o.lr, device)
     scaler = torch.amp.GradScaler("cuda", enabled=ac_dtype == torch.float16)
     step = 0
     if state is not None:
         model.load_state_dict(state.model)
-        saved_groups = len(state.optimizer["param_groups"])
-        if saved_groups != len(optimizer.param_groups):
-            raise RunFolderError(f"{last_path}: its optimizer has {saved_groups} parameter group(s), this run "
-                                 f"{len(optimizer.param_groups)} (optim.zero_start_lr_scale "
-                                 f"{state.config.get('optim', {}).get('zero_start_lr_scale', 1.0)} -> "
-                                 f"{o.zero_start_lr_scale}); resume with the checkpoint's, or start a new run "
-                                 f"with --init-from")
-        scales = [g["lr_scale"] for g in optimizer.param_groups]
         optimizer.load_state_dict(state.optimizer)
-        for group, scale in zip(optimizer.param_groups, scales):  # this run's multiplier, not the saved one
-            group["lr_scale"] = scale
         if state.scaler:
             scaler.load_state_dict(state.scaler)
         step = state.step
@@ -422,9 +390,9 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
                 "use the new ones" + ("; the cosine learning rate now spans the new optim.steps" if spans else ""))
     else:
         if init_from is not None:
-            ckpt_io.load_for_finetune(model, ckpt_io.load_checkpoint(init_from), log)
+            ckpt_io.load_for_finetune(model, _load_saved(init_from), log)
         if cfg.init_encoder_from:
-            ckpt_io.load_encoder_from(model, ckpt_io.load_checkpoint(cfg.init_encoder_from), log)
+            ckpt_io.load_encoder_from(model, _load_saved(cfg.init_encoder_from), log)
 
     if cfg.compile:
         if hasattr(model, "compile_point_mlps"):
@@ -482,7 +450,7 @@ def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_f
             pending = None
             noise = camera_noise(cfg, step) if noisy else None
             if noise is not None:
-                batch = noisy_sources(batch, noise, step, info.rank, d.camera_noise_source_rays)
+                batch = noisy_sources(batch, noise, step, info.rank)
             optimizer.zero_grad(set_to_none=True)
             set_learning_rate(optimizer, o, step)
             with torch.autocast(device.type, dtype=ac_dtype or torch.float32, enabled=ac_dtype is not None):
