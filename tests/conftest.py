@@ -8,7 +8,7 @@ import pytest
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")  # before any test imports OpenGL
 if os.environ.get("PYTEST_XDIST_WORKER"):
     # pytest-xdist (make test: one worker per core): one thread per worker and per training subprocess, before
-    # torch is imported; two 2-thread workers on 2 cores took 1187 s instead of 1005 s (README, "Test suite")
+    # torch is imported; two 2-thread workers on 2 cores took 1187 s instead of 1005 s (docs/testing.md)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
