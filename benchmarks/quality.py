@@ -1,49 +1,44 @@
 """Model quality on held-out rooms nobody tuned on: the paper's four findings, each with a 95% bootstrap interval.
 
-    python benchmarks/quality.py --seed S [--out outputs/quality/seedS] [--budget full|smoke] [--preset cpu-quality]
-        [--finetune-preset cpu-quality-finetune] [--pretrain-steps P] [--finetune-steps F]
+    python benchmarks/quality.py --seed S [--out DIR] [--budget full|smoke] [--preset cpu-quality]
+        [--finetune-preset PRESET] [--pretrain-steps P] [--finetune-steps F] [--train-seeds K] [--ablations]
     make quality SEED=S [QUALITY_ARGS="--finetune-steps 300"]
 
-From ``--seed`` it generates its own rooms (``viewseg-synth``) in two domains, as the paper's Hypersim -> Replica:
-pre-training rooms (bedrooms, living rooms, offices), and kitchens, dining rooms and bathrooms split into a
-fine-tuning set and held-out test rooms; renders them (``viewseg-render``), trains the 2D network
-(``viewseg-train-2d`` on the pre-training and fine-tuning rooms: the encoder's 2D pretraining, CloudSeg's labels
-and depth, the target-view oracle), pre-trains ViewSeg (encoder initialised from
-the 2D network), fine-tunes it (``--finetune-preset``, default cpu-quality-finetune: cpu-quality with a depth
-loss and a matching semantic weight) on the fine-tuning rooms with exact and with 10-deg noisy source cameras (the
-preset's noise-aware training: a quarter of the steps are perturbed, ``data.camera_noise_fraction``), and
-evaluates everything on the test rooms' pairs at the same resolution with the same metrics
-(:func:`viewseg.eval.evaluate.evaluate`). Every step is resumable: rerunning the command skips what is done (the
-trainers resume their checkpoints, evaluations are kept in ``eval/*.npz`` and reused while their checkpoint file
-and settings are unchanged). ``--device`` (default auto: CUDA when there is one) is where every training and
-evaluation runs.
+The stages (each resumable: a rerun skips what is done):
 
-The four findings, each as ``a - b`` over the test pairs with a paired percentile-bootstrap 95% interval
-(:mod:`viewseg.eval.bootstrap`, 2000 resamples), its direction and whether the interval excludes 0:
+1. rooms from ``--seed`` (``viewseg-synth``) in two domains, as the paper's Hypersim -> Replica: pre-training rooms
+   (:data:`SOURCE_TYPES`), and rooms of the other types split into fine-tuning and held-out test rooms;
+2. rendering (``viewseg-render``);
+3. the 2D network (``viewseg-train-2d`` on the pre-training and fine-tuning rooms): the initialisation of ViewSeg's
+   encoder, CloudSeg's labels and depth, the target-view oracle;
+4. ViewSeg pre-trained (``--preset``), then fine-tuned from it twice (``--finetune-preset``, default
+   ``<preset>-finetune`` when there is one) on the fine-tuning rooms: with exact and with 10-deg noisy source cameras;
+5. every evaluation on the test rooms' pairs at one resolution with the same metrics
+   (:func:`viewseg.eval.evaluate.evaluate`), kept in ``eval/<row>.npz`` + ``eval/<row>.json`` and reused while its
+   checkpoint file and settings are unchanged.
+
+The findings (:data:`FINDINGS`), each ``a - b`` over the test pairs with a paired percentile-bootstrap 95% interval
+(:mod:`viewseg.eval.bootstrap`), its direction and whether the interval excludes 0:
 
 1. fine-tuned vs pre-trained only (clean cameras);
-2. noise-trained vs clean-trained, both with 10-deg source-camera noise; and, as the paper's own noisy-camera
-   table compares (its supplement: the Hypersim model without fine-tuning vs fine-tuned on noisy Replica, both
-   tested with noise), noise-trained vs pre-trained only, both with 10-deg noise;
+2. noise-trained vs pre-trained only, both with 10-deg source-camera noise: the paper's noisy-camera table (its
+   supplement: the Hypersim model without fine-tuning vs fine-tuned on noisy Replica, both tested with noise);
 3. ViewSeg (fine-tuned) vs CloudSeg;
 4. 4 source views vs 1 (the fine-tuned model given only the first source view of each pair).
 
-Those intervals cover the test pairs, not the training: another fine-tuning seed of the same recipe moves the
-fine-tuned mIoU by 1-2 (README, "Quality"). ``--train-seeds K`` repeats both fine-tunings with ``optim.seed`` 1 ..
-K-1; each finding then compares the runs' means, with an interval drawn over the runs as well as the pairs
-(:func:`viewseg.eval.bootstrap.run_bootstrap`), and ``results.md`` lists every run's rows.
-``benchmarks/finetune_variants.py`` fine-tunes variants of the recipe in the same folder and reports finding 2 for
-each.
+Noise-trained vs clean-trained, both at 10 deg, is reported the same way as a row of its own (:data:`COMPARISONS`),
+not a finding: the paper does not claim it. The intervals cover the test pairs, not the training: ``--train-seeds K``
+repeats both fine-tunings with ``optim.seed`` 1 .. K-1, and each comparison then takes the runs' means, with an
+interval drawn over the runs as well as the pairs (:func:`viewseg.eval.bootstrap.run_bootstrap`).
 
-Output folder: ``results.md`` and ``results.json`` (every metric row, the findings, the settings and the wall
-time), ``timings.json`` (each stage's seconds, summed over the invocations on the folder, also in
-``results.md``), ``robustness.png`` (clean- and noise-trained at 0, 2.5, 5, 7.5 and 10 deg), ``figures/`` (the paper's
-panels for the first test pairs), plus ``scenes/``, ``dataset/``, ``runs/`` and ``eval/``. With other
-``--pretrain-steps P`` / ``--finetune-steps F`` than the budget's, the runs, the evaluation rows and these outputs
-carry the counts (``runs/finetune-p300-f600``, ``results-p300-f600.md``, ...: :func:`length_tags`), so such a run
-in the folder of a finished benchmark reuses its data, 2D network and baselines and replaces none of its files.
-A folder from before the fine-tuning preset (300 fine-tuning steps of cpu-quality) holds ``runs/finetune`` with
-other model settings: the trainer stops with an error that names them; use another ``--out``.
+Output folder (``--out``, default ``outputs/quality/seed<S>``): ``results.md`` and ``results.json`` (every metric
+row, the findings, the reported comparisons, the settings and the time), ``timings.json`` (each stage's seconds,
+summed over the invocations on the folder), ``robustness.png`` (clean- and noise-trained at :data:`LEVELS`),
+``figures/`` (the paper's panels for the first test pairs), plus ``scenes/``, ``dataset/``, ``runs/`` and ``eval/``.
+With other ``--pretrain-steps`` / ``--finetune-steps`` than the budget's, the runs, rows and outputs carry the
+counts (``runs/finetune-p300-f600``, ``results-p300-f600.md``: :func:`length_tags`) beside the default ones.
+``--device`` (default auto: CUDA when there is one) is where every training and evaluation runs. Measured results:
+``docs/quality.md``; the recipe's levers: ``docs/experiments.md``.
 """
 
 from __future__ import annotations
@@ -63,11 +58,14 @@ from pathlib import Path
 #: The four findings: (key, title, model a, model b); the paper's direction is a > b in mIoU.
 FINDINGS = (
     ("finetune", "fine-tuned vs pre-trained only", "finetuned", "pretrained"),
-    ("noise", "noise-trained vs clean-trained, at 10 deg noise", "noise10@10", "finetuned@10"),
     ("noise-paper", "noise-trained vs pre-trained only, at 10 deg noise (the paper's noisy-camera table)",
      "noise10@10", "pretrained@10"),
     ("cloudseg", "ViewSeg vs CloudSeg", "finetuned", "cloudseg"),
     ("views", "4 source views vs 1", "finetuned", "finetuned-1view"),
+)
+#: Comparisons reported as the findings are, but not findings: the paper claims nothing about them.
+COMPARISONS = (
+    ("noise", "noise-trained vs clean-trained, at 10 deg noise", "noise10@10", "finetuned@10"),
 )
 LEVELS = (0.0, 2.5, 5.0, 7.5, 10.0)
 #: The rows that the findings take from the fine-tuned runs, evaluated again for every further training seed
@@ -121,22 +119,8 @@ class Budget:
 
 
 BUDGETS = {
-    # 3 test rooms x 20 pairs. 12 fine-tuning rooms, as the paper's 12 Replica training scenes: with the 2D network's
-    # 1500 steps unchanged, 12 instead of 3 raised the target-view oracle on the same 60 seed-0 test pairs from 22.2
-    # to 31.6 mIoU (+9.4 [+7.3, +10.7]) and CloudSeg from 13.1 to 20.2 (README, "Quality"). With 3 fine-tuning
-    # rooms the whole run took 59 min on the 2-core Sapphire Rapids VM (bf16 on AMX; 12 of them lost to a test run
-    # beside it). With 12 rooms and batch norms trained, seed 0 took 171 min on 2 cores without AMX (fp32, about
-    # 4.2 s per training step, 2.8 s per evaluated pair; README, "Quality"). 300 pre-training steps, not 800, since
-    # the semantic skip: on seed 0's test pairs 300 + 300 steps with it gave 18.15 mIoU fine-tuned, 800 + 300
-    # without it 17.9, for 500 steps (~30 min on 2 cores) less (README, "Semantic skip and sampling range").
-    # With the learned view gates, seed 0 took 53.4 min alone on a 2-core Zen 4 VM (bf16 autocast), and with 600
-    # fine-tuning steps of cpu-quality-finetune 60.2 min (stages summed; README, "Quality").
-    # The 2D network stays at 1500 steps with a constant rate and no flips: flips and 2500 steps raised the oracle by
-    # 2.13 mIoU (to 39.06) and CloudSeg by 2.03, but not ViewSeg started from it (-0.40; README, "The 2D network's
-    # recipe").
-    # 600 fine-tuning steps with cpu-quality-finetune's depth loss: on seed 0 20.86 mIoU and 0.417 m depth L1, where
-    # 300 steps of cpu-quality gave 21.25 / 0.657 (-0.39 [-1.49, +0.79] mIoU, -0.240 m); on seed 1 16.09 / 0.363
-    # against 15.58 / 0.517 (README, "Quality").
+    # the benchmark: 3 test rooms x 20 pairs; 12 fine-tuning rooms, as the paper's 12 Replica training scenes (why
+    # these sizes, and what they cost: docs/experiments.md, docs/quality.md)
     "full": Budget(6, 12, 3, 40, 320, 240, seg2d_steps=1500, pretrain_steps=300, finetune_steps=600,
                    test_pairs_per_room=20, eval_width=64, eval_height=48, figures=4, ablation_steps=300),
     # the test suite's run: tiny sizes, minutes
@@ -242,14 +226,8 @@ def run_names(b: Budget, base: Budget, seeds: int = 1) -> dict[str, str]:
     names = {"seg2d": "seg2d", "pretrain": f"pretrain{p}"}
     for k in range(seeds):
         for run in ("finetune", "finetune-noise10"):
-            names[seeded(run, k)] = finetune_name(run, f, k)
+            names[seeded(run, k)] = seeded(f"{run}{f}", k)
     return names
-
-
-def finetune_name(run: str, tag: str, k: int) -> str:
-    """The folder name of fine-tuning ``run`` (``finetune``, ``variant-x-noise10``, ...) with fine-tuning length
-    tag ``tag`` (:func:`length_tags`) and training seed ``k``: ``<run><tag>``, then ``-seed<k>`` for k > 0."""
-    return f"{run}{tag}" + ("" if k == 0 else f"-seed{k}")
 
 
 def seeded(name: str, k: int) -> str:
@@ -477,8 +455,11 @@ def run_ablations(ev: Evaluator, preset: str, num_resamples: int, seed: int) -> 
     return "\n".join(lines) + "\n"
 
 
-def findings(results: dict, num_resamples: int, seed: int, seeds: int = 1) -> list[dict]:
-    """The four findings for mIoU (and depth L1 alongside), each with its paired bootstrap interval. With
+def findings(results: dict, num_resamples: int, seed: int, seeds: int = 1, table=FINDINGS,
+             claimed: bool = True) -> list[dict]:
+    """The comparisons of ``table`` (:data:`FINDINGS`, or :data:`COMPARISONS` with ``claimed`` false) for mIoU (and
+    depth L1 alongside), each with its paired bootstrap interval; a claimed one (a finding) also says whether it
+    goes the paper's direction. With
     ``seeds`` = K > 1 a fine-tuned model's side is the mean of its K training runs (:data:`SEEDED_ROWS`) and the
     interval covers the runs as well as the pairs (:func:`viewseg.eval.bootstrap.run_bootstrap`; the 4- and
     1-view rows of one run are drawn together)."""
@@ -488,7 +469,7 @@ def findings(results: dict, num_resamples: int, seed: int, seeds: int = 1) -> li
     run_of = {name: run for name, run, _, _ in SEEDED_ROWS}
     stuff = get_label_set(results["finetuned"].label_set).stuff_ids
     out = []
-    for key, title, a, b in FINDINGS:
+    for key, title, a, b in table:
         ra, rb = ([results[seeded(x, k)].per_pair for k in range(seeds if x in run_of else 1)] for x in (a, b))
         same = a in run_of and run_of.get(b) == run_of[a]
         miou = run_bootstrap(ra, rb, lambda s, d: s.compute(stuff).miou, "mIoU", num_resamples, seed=seed,
@@ -496,7 +477,8 @@ def findings(results: dict, num_resamples: int, seed: int, seeds: int = 1) -> li
         l1 = run_bootstrap(ra, rb, lambda s, d: d.compute().l1, "depth L1 (m)", num_resamples, seed=seed,
                            paired_runs=same)
         out.append({"finding": key, "title": title, "a": a, "b": b, "miou": miou.to_dict(), "l1": l1.to_dict(),
-                    "paper_direction": miou.sign > 0, "significant": miou.excludes_zero})
+                    **({"paper_direction": miou.sign > 0} if claimed else {}),
+                    "significant": miou.excludes_zero})
     return out
 
 
@@ -533,16 +515,18 @@ def seed_table(results: dict, seeds: int) -> list[str]:
     return [*lines, ""]
 
 
-def write_outputs(out: Path, results: dict, found: list[dict], settings: dict, b: Budget, tag: str = "") -> None:
+def write_outputs(out: Path, results: dict, found: list[dict], settings: dict, b: Budget, tag: str = "",
+                  reported: list[dict] = ()) -> None:
     """``results<tag>.md``, ``results<tag>.json`` and ``robustness<tag>.png`` (``tag``: the fine-tuning tag of
-    :func:`length_tags`, ``""`` at the budget's step counts)."""
+    :func:`length_tags`, ``""`` at the budget's step counts): the rows, the findings ``found`` and the reported
+    comparisons ``reported`` (:func:`findings` of :data:`FINDINGS` and of :data:`COMPARISONS`)."""
     from viewseg.core.io import write_json, write_text
     from viewseg.eval.metrics import markdown_table
     from viewseg.eval.robustness import RobustnessResult, RobustnessRow, StudySettings, plot_study
 
     rows = {k: v for k, v in results.items() if k != "finetuned@0"}
-    write_json(out / f"results{tag}.json", {"settings": settings, "findings": found,
-                                      "rows": {k: v.to_dict() for k, v in rows.items()}})
+    write_json(out / f"results{tag}.json", {"settings": settings, "findings": found, "comparisons": list(reported),
+                                            "rows": {k: v.to_dict() for k, v in rows.items()}})
     oracle = results["oracle"].semantic.miou
     lines = [f"# Quality benchmark, seed {settings['seed']}", "",
              f"{settings['total_time_min']:.1f} min in the stages of all invocations on this folder (this "
@@ -559,12 +543,13 @@ def write_outputs(out: Path, results: dict, found: list[dict], settings: dict, b
                 f"interval draws too" if settings["train_seeds"] > 1 else "") + ")", "",
              "| finding | a | b | d mIoU [95% CI] | paper's direction | CI excludes 0 | d depth L1 (m) [95% CI] |",
              "|---|---|---|---|---|---|---|"]
-    for f in found:
+    for f in [*found, *reported]:
         m, d = f["miou"], f["l1"]
-        lines.append(f"| {f['title']} | {f['a']} | {f['b']} | {m['difference']:+.2f} [{m['low']:+.2f}, "
-                     f"{m['high']:+.2f}] | {'yes' if f['paper_direction'] else 'no'} | "
-                     f"{'yes' if f['significant'] else 'no'} | {d['difference']:+.3f} [{d['low']:+.3f}, "
-                     f"{d['high']:+.3f}] |")
+        title, direction = (f["title"], "yes" if f["paper_direction"] else "no") if "paper_direction" in f else (
+            f"reported: {f['title']}", "no claim")
+        lines.append(f"| {title} | {f['a']} | {f['b']} | {m['difference']:+.2f} [{m['low']:+.2f}, "
+                     f"{m['high']:+.2f}] | {direction} | {'yes' if f['significant'] else 'no'} | "
+                     f"{d['difference']:+.3f} [{d['low']:+.3f}, {d['high']:+.3f}] |")
     seeds = settings["train_seeds"]
     ft = sum(results[seeded("finetuned", k)].semantic.miou for k in range(seeds)) / seeds
     ratio = f"{100 * ft / oracle:.0f}%" if oracle > 0 else "undefined"
@@ -599,8 +584,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="seed of the generated rooms (any integer; default 0)")
     ap.add_argument("--out", type=Path, default=None, help="output folder (default outputs/quality/seed<S>)")
     ap.add_argument("--budget", choices=sorted(BUDGETS), default="full",
-                    help="sizes: full (the benchmark: 60-64 min measured on a 2-core VM with AVX512-BF16; about "
-                         "140 min on a 2-core fp32 one at the earlier 300 + 300 steps) or smoke (tests)")
+                    help="sizes: full (the benchmark; its times: docs/quality.md) or smoke (the tests' run)")
     ap.add_argument("--preset", default="cpu-quality", help="training preset of ViewSeg's pre-training (and of the "
                     "--ablations runs)")
     ap.add_argument("--finetune-preset", default=None, metavar="PRESET",
@@ -619,8 +603,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="only the data, the 2D network and the --ablations runs (skips the benchmark's own "
                          "pre-training, fine-tuning and table)")
     ap.add_argument("--ablation-steps", type=int, default=None, metavar="N",
-                    help="pre-training steps of each ablation run (default: the budget's, 300 for full); fewer "
-                         "fit a CPU without fast bf16 (no AMX), where a step takes about twice as long")
+                    help="pre-training steps of each ablation run (default: the budget's, "
+                         f"{BUDGETS['full'].ablation_steps} for full)")
     for opt, what in (("pretrain", "ViewSeg pre-training"), ("finetune", "each of the two fine-tunings")):
         ap.add_argument(f"--{opt}-steps", type=int, default=None, metavar="N",
                         help=f"steps of {what} (default: the budget's, {getattr(BUDGETS['full'], opt + '_steps')} "
@@ -632,8 +616,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="fine-tune K times, clean and noise-trained alike, with optim.seed 0 .. K-1 from the one "
                          "pre-trained run (runs/finetune-seed<k>, eval/<row>-seed<k>): the findings then compare "
                          "the runs' means and their intervals cover the training runs as well as the test pairs. "
-                         "Each further seed adds two fine-tunings and 4 evaluation rows (about 26 min on the "
-                         "2-core Zen 4 VM, from its stage times). Default 1: the benchmark's own run")
+                         "Each further seed adds two fine-tunings and 4 evaluation rows. Default 1: the "
+                         "benchmark's own run")
     args = ap.parse_args(argv)
     if args.train_seeds < 1:
         ap.error(f"--train-seeds must be >= 1, got {args.train_seeds}")
@@ -670,6 +654,7 @@ def main(argv: list[str] | None = None) -> int:
         _run([_bin("viewseg-figures"), str(out / "predictions" / f"finetuned{tag}"), str(out / "dataset"), "--out",
               str(out / f"figures{tag}"), "--max", str(b.figures), "--no-progress"], log, out, f"figures{tag}")
     found = findings(results, args.resamples, args.seed, seeds)
+    reported = findings(results, args.resamples, args.seed, seeds, COMPARISONS, claimed=False)
     wall = (time.perf_counter() - t0) / 60
     from viewseg.core.io import read_json
 
@@ -683,7 +668,7 @@ def main(argv: list[str] | None = None) -> int:
                 "machine": f"{os.uname().nodename} ({os.cpu_count()} cores)",
                 "device": str(ev.device),
                 "command": command_line("quality.py", argv)}
-    write_outputs(out, results, found, settings, b, tag)
+    write_outputs(out, results, found, settings, b, tag, reported)
     print((out / f"results{tag}.md").read_text())
     print(f"quality: {wall:.1f} min wall time in this invocation, {settings['total_time_min']:.1f} min in the "
           f"stages of all invocations on {out} (timings.json); results in {out}")

@@ -53,17 +53,24 @@ def test_quality_benchmark_smoke(quality_smoke_dir, tmp_path, capsys):
     for name in ("pretrained", "pretrained@10", "finetuned", "finetuned-1view", "cloudseg", "oracle", "noise10@10",
                  "finetuned@10"):
         assert rows[name]["num_pairs"] == 3, name
-    assert [f["finding"] for f in doc["findings"]] == ["finetune", "noise", "noise-paper", "cloudseg", "views"]
-    for f in doc["findings"]:
+    # the paper's findings; noise- vs clean-trained at 10 deg is reported the same way, not as a finding
+    assert [f["finding"] for f in doc["findings"]] == ["finetune", "noise-paper", "cloudseg", "views"]
+    assert all("paper_direction" in f for f in doc["findings"])
+    (reported,) = doc["comparisons"]
+    assert (reported["finding"], reported["a"], reported["b"]) == ("noise", "noise10@10", "finetuned@10")
+    assert "paper_direction" not in reported
+    for f in [*doc["findings"], reported]:
         m = f["miou"]
         assert m["low"] <= m["difference"] <= m["high"] or m["low"] == m["high"]
         assert m["num_pairs"] == 3 and m["num_resamples"] == 50
     text = (out / "results.md").read_text()
     assert "4 source views vs 1" in text and "min wall time" in text and "paper's noisy-camera table" in text
+    assert "| reported: noise-trained vs clean-trained, at 10 deg noise | noise10@10 | finetuned@10 |" in text
+    assert "| no claim |" in text
     # no cpu-tiny-finetune preset: the fine-tunings use --preset's
     assert "ViewSeg 2 pre-training (cpu-tiny) + 2 fine-tuning steps (cpu-tiny)" in text
     assert settings["finetune_preset"] == "cpu-tiny" and settings["runs"]["finetune"] == "runs/finetune"
-    noise_paper = doc["findings"][2]
+    noise_paper = doc["findings"][1]
     assert (noise_paper["a"], noise_paper["b"]) == ("noise10@10", "pretrained@10")
     assert (out / "robustness.png").stat().st_size > 1000
     assert list((out / "figures").glob("*.png"))
@@ -75,7 +82,8 @@ def test_quality_benchmark_smoke(quality_smoke_dir, tmp_path, capsys):
     quality.ABLATIONS = (quality.ABLATIONS[0], ("relu density", ["model.density_activation=relu"], True))
     assert quality.main(["--seed", "3", "--out", str(out), "--budget", "smoke", "--preset", "cpu-tiny",
                          "--resamples", "50", "--ablations", "--ablation-steps", "3"]) == 0
-    assert json.loads((out / "results.json").read_text())["findings"] == doc["findings"]
+    again_doc = json.loads((out / "results.json").read_text())
+    assert (again_doc["findings"], again_doc["comparisons"]) == (doc["findings"], doc["comparisons"])
     again = capsys.readouterr().out
     times2 = json.loads((out / "timings.json").read_text())  # the rerun's time is added to what it redid
     assert times2["pre-training"] > times["pre-training"] and times2["evaluation pretrained"] > times[
@@ -134,8 +142,8 @@ def test_quality_benchmark_smoke(quality_smoke_dir, tmp_path, capsys):
     mean = (rows2["finetuned"]["semantic"]["miou"] + rows2["finetuned-seed1"]["semantic"]["miou"]) / 2
     assert by["finetune"]["miou"]["a"] == pytest.approx(mean)
     assert by["finetune"]["miou"]["b"] == pytest.approx(rows2["pretrained"]["semantic"]["miou"])
-    assert [(by[k]["miou"]["runs_a"], by[k]["miou"]["runs_b"]) for k in by] == [(2, 1), (2, 2), (2, 1), (2, 1),
-                                                                                  (2, 2)]
+    assert [(by[k]["miou"]["runs_a"], by[k]["miou"]["runs_b"]) for k in by] == [(2, 1), (2, 1), (2, 1), (2, 2)]
+    assert [(c["miou"]["runs_a"], c["miou"]["runs_b"]) for c in two["comparisons"]] == [(2, 2)]
     text2 = (out / "results.md").read_text()
     assert "## Training runs (2 fine-tunings of each kind" in text2 and "| max - min |" in text2
     assert "mean of its 2 training runs" in text2 and "(mean of 2 runs) / oracle" in text2
