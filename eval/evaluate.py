@@ -54,19 +54,16 @@ def load_model(checkpoint: str | Path, device: str | torch.device = "cpu", metho
     """The method of a training checkpoint (file or run folder), in eval mode, and the run's config dict
     (:func:`viewseg.model.registry.load_method`: ``method`` evaluates shared weights as another method).
 
-    ``inference`` (:data:`viewseg.eval.options.INFERENCE_MODES`): ``fast`` keeps the model's default
-    :class:`~viewseg.model.inference.InferenceConfig`, ``compiled`` adds ``compile=True``, ``exact`` sets
-    :data:`~viewseg.model.inference.EXACT` (methods without whole-image rendering ignore it)."""
-    from viewseg.eval.options import INFERENCE_MODES
-    from viewseg.model.inference import EXACT, InferenceConfig
+    ``inference`` (:data:`viewseg.model.method.INFERENCE_MODES`) is the method's inference setting
+    (:meth:`~viewseg.model.method.Method.set_inference`: ``fast``, the default, ``compiled`` or ``exact``; methods
+    with one way to predict ignore it)."""
+    from viewseg.model.method import INFERENCE_MODES
     from viewseg.model.registry import load_method
 
     if inference not in INFERENCE_MODES:
         raise ValueError(f"inference must be one of {INFERENCE_MODES}, got {inference!r}")
     model, cfg = load_method(checkpoint, method, overrides, device)
-    if hasattr(model, "inference"):
-        modes = {"fast": InferenceConfig(), "compiled": InferenceConfig(compile=True), "exact": EXACT}
-        model.inference = modes[inference]
+    model.set_inference(inference)
     return model, cfg
 
 

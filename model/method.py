@@ -12,8 +12,13 @@ A method is an ``nn.Module`` that
   the source cameras it is given (exact or noisy); what else of the sample it may look at is the method's rule
   (the oracle sees the target image, by definition; ViewSeg never does).
 
+The rest has defaults that a method overrides where it has something to say: the trainer's compiled path
+(:meth:`compile_for_training`), what DistributedDataParallel must know (:attr:`ddp_find_unused_parameters`), the
+evaluation's inference setting (:meth:`set_inference`), reseeding per process, retired config keys and layers
+that start at zero for ``--init-from``. The trainer optimises ``parameters()`` with one Adam group.
+
 One trainer (:mod:`viewseg.train.trainer`) and one evaluation loop (:mod:`viewseg.eval.evaluate`) serve every
-method. ARCHITECTURE.md shows a complete toy method.
+method, and ask a method for nothing else. ARCHITECTURE.md shows a complete toy method.
 """
 
 from __future__ import annotations
@@ -25,6 +30,10 @@ import numpy as np
 
 #: The kinds of training data a method can ask for.
 TRAINS_ON = ("pairs", "views")
+
+#: The inference settings of :meth:`Method.set_inference`: ``fast`` (the method's default), ``compiled`` (that,
+#: through ``torch.compile``) and ``exact`` (every computation in full, float32: the reference).
+INFERENCE_MODES = ("fast", "compiled", "exact")
 
 
 @dataclass
@@ -83,3 +92,18 @@ class Method:
         """The whole target view of ``sample`` (an unbatched PairSample with its full target) at ``height`` x
         ``width``, with ``src_c2w`` (V, 4, 4) as the source cameras; eval mode, no gradients."""
         raise NotImplementedError
+
+    def compile_for_training(self) -> bool:
+        """Make the training computation go through ``torch.compile`` from now on (``TrainConfig.compile``);
+        False when the method has no compiled path (the default: the trainer trains eagerly and says so)."""
+        return False
+
+    @property
+    def ddp_find_unused_parameters(self) -> bool:
+        """Whether some parameters may get no gradient in a training step (DistributedDataParallel's
+        ``find_unused_parameters``, which costs a graph traversal per step); default False."""
+        return False
+
+    def set_inference(self, mode: str) -> None:
+        """How :meth:`predict` computes from now on, one of :data:`INFERENCE_MODES`; a method with one way to
+        predict ignores it (the default)."""

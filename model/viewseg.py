@@ -16,7 +16,7 @@ from viewseg.core.camera_torch import pixel_grid, rays_for_pixels, rotate_to_cam
 from viewseg.model.config import RETIRED, ModelConfig
 from viewseg.model.encoder import FEATURE_STRIDE, SegmentationEncoder
 from viewseg.model.encoding import encoding_dim, point_encoding
-from viewseg.model.inference import InferenceConfig, PassRunner, render_chunk
+from viewseg.model.inference import EXACT, InferenceConfig, PassRunner, render_chunk
 from viewseg.model.method import Method, TargetPrediction
 from viewseg.model.mlp import ResnetFC
 from viewseg.model.runtime import CompiledOrEager
@@ -86,6 +86,24 @@ class ViewSeg(nn.Module, Method):
         parameters shared, nothing in the state dict changes). See :class:`viewseg.model.runtime.CompiledOrEager`."""
         self.__dict__["_compiled_mlps"] = {fine: CompiledOrEager(self.mlp(fine), "point MLP", dynamic=True)
                                            for fine in (False, True)}
+
+    def compile_for_training(self) -> bool:
+        """:meth:`compile_point_mlps` (the method interface's hook for ``TrainConfig.compile``)."""
+        self.compile_point_mlps()
+        return True
+
+    @property
+    def ddp_find_unused_parameters(self) -> bool:
+        """With ``released_quirk`` the implicit function's trunk leaves blocks unused (:mod:`viewseg.model.mlp`)."""
+        return self.cfg.released_quirk
+
+    def set_inference(self, mode: str) -> None:
+        """``fast``: :class:`~viewseg.model.inference.InferenceConfig`'s defaults; ``compiled``: those with
+        ``compile=True``; ``exact``: :data:`~viewseg.model.inference.EXACT` (every sample, float32)."""
+        modes = {"fast": InferenceConfig(), "compiled": InferenceConfig(compile=True), "exact": EXACT}
+        if mode not in modes:
+            raise ValueError(f"inference mode must be one of {', '.join(modes)}, got {mode!r}")
+        self.inference = modes[mode]
 
     def _point_mlp(self, fine: bool):
         compiled = self.__dict__.get("_compiled_mlps")

@@ -55,3 +55,24 @@ def test_toy_method_trains_and_evaluates(tiny_dataset_dir, tmp_path):
         assert depth.compute().l1 == res.depth.l1
     finally:
         METHODS.pop("constant")
+
+
+def test_the_method_interface_defaults_and_viewseg_overrides():
+    """What the trainer and the evaluation ask of a method beyond its four musts (ARCHITECTURE.md's table)."""
+    from viewseg.model.config import ModelConfig
+    from viewseg.model.inference import EXACT, InferenceConfig
+    from viewseg.model.method import INFERENCE_MODES
+    from viewseg.model.viewseg import ViewSeg
+
+    toy = toy_module().Constant(toy_module().ConstantConfig(3))
+    assert toy.compile_for_training() is False and toy.ddp_find_unused_parameters is False
+    toy.set_inference("exact")  # one way to predict: ignored
+    small = dict(backbone="resnet18", encoder_weights=None, n_coarse=4, n_fine=0, hidden=16, feature_dim=16)
+    model = ViewSeg(ModelConfig(**small))
+    assert model.ddp_find_unused_parameters is False
+    assert ViewSeg(ModelConfig(**small, released_quirk=True)).ddp_find_unused_parameters is True
+    modes = {}
+    for mode in INFERENCE_MODES:
+        model.set_inference(mode)
+        modes[mode] = model.inference
+    assert modes == {"fast": InferenceConfig(), "compiled": InferenceConfig(compile=True), "exact": EXACT}
