@@ -34,10 +34,10 @@ from viewseg.train.cli import build_parser
 from viewseg.train.cli import main as train_main
 from viewseg.core.config import (ConfigError, apply_overrides, config_from_yaml, config_keys, config_to_yaml,
                                  field_docs)
-from viewseg.train.config import TrainConfig, run_config_from_yaml, validate
+from viewseg.train.config import ViewSegRun, run_config_from_yaml, validate
 from viewseg.train.batches import ResumableSampler
-from viewseg.train.trainer import (RunFolderError, _changed_settings, camera_noise, make_optimizer, noisy_sources,
-                                   noisy_step)
+from viewseg.train.noise import camera_noise, noisy_sources, noisy_step
+from viewseg.train.trainer import RunFolderError, _changed_settings, make_optimizer
 from viewseg.trajectories.noise import CameraNoise, max_rotation_deg, perturb_sources
 from viewseg.core.camera import Intrinsics, project_points
 from viewseg.core.rotations import rotation_angle_deg
@@ -254,13 +254,27 @@ def test_config_yaml_round_trip_and_overrides():
         validate(apply_overrides(cfg, ["data.width=100"]))
 
 
+def test_each_method_runs_with_its_own_config_class():
+    import typing
+
+    from viewseg.model.registry import method_class
+    from viewseg.train.config import TrainConfig, run_config_class
+
+    for cfg in PRESETS.values():  # model typed as (and defaulting to) the method's own config
+        cls = run_config_class(cfg.method)
+        assert type(cfg) is cls and issubclass(cls, TrainConfig) and cls().method == cfg.method
+        assert typing.get_type_hints(cls)["model"] is method_class(cfg.method).config_cls is type(cls().model)
+    with pytest.raises(ConfigError, match=r"model: method 'seg2d' takes a Seg2DConfig, got ModelConfig .*--preset"):
+        validate(dataclasses.replace(preset("cpu-tiny"), method="seg2d"))
+
+
 def test_cli_help_and_print_config(capsys, tmp_path):
     help_text = build_parser().format_help()
     for opt in ("--data", "--scenes", "--out", "--preset", "--steps", "--resume", "--init-from", "--set"):
         assert opt in help_text
     assert all(name in help_text for name in PRESETS) and "optim.lr" in help_text
-    docs = field_docs(TrainConfig)  # --help-config: every config key has the docstring under its field
-    assert set(docs) == set(config_keys(TrainConfig)) and all(docs.values())
+    docs = field_docs(ViewSegRun)  # --help-config: every config key has the docstring under its field
+    assert set(docs) == set(config_keys(ViewSegRun)) and all(docs.values())
     assert train_main(["--help-config"]) == 0  # alone, as --help
     assert "optim.lr = 0.0005  (float)" in capsys.readouterr().out
     assert train_main(["--data", "D", "--out", str(tmp_path), "--preset", "paper", "--steps", "7",
@@ -576,7 +590,7 @@ def test_speed_options_train_and_report_themselves(option, tiny_dataset_dir, tmp
     if option == "cpu_amp":  # on by default where bf16 is fast; float32 elsewhere
         from viewseg.model.inference import fast_bf16
 
-        assert TrainConfig().cpu_amp
+        assert ViewSegRun().cpu_amp
         assert ("bfloat16 autocast" in log) == fast_bf16(torch.device("cpu"))
     else:
         assert "_compiled_mlps" in result.model.__dict__
@@ -606,7 +620,7 @@ def test_cpu_bf16_autocast_only_where_the_cpu_runs_bf16_fast(monkeypatch):
 
     cpu = torch.device("cpu")
     monkeypatch.setattr(trainer, "fast_bf16", lambda device: True)
-    assert trainer.amp_dtype(TrainConfig(), cpu) == torch.bfloat16
-    assert trainer.amp_dtype(TrainConfig(cpu_amp=False), cpu) is None
+    assert trainer.amp_dtype(ViewSegRun(), cpu) == torch.bfloat16
+    assert trainer.amp_dtype(ViewSegRun(cpu_amp=False), cpu) is None
     monkeypatch.setattr(trainer, "fast_bf16", lambda device: False)
-    assert trainer.amp_dtype(TrainConfig(), cpu) is None
+    assert trainer.amp_dtype(ViewSegRun(), cpu) is None

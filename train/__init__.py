@@ -1,9 +1,10 @@
 """The training stage: rendered data -> a method's weights (``viewseg-train``, ``viewseg-train-2d``).
 
 One trainer for every method of :mod:`viewseg.model.registry`. Reads the data stage (:mod:`viewseg.data`).
-Modules: :mod:`.config` (TrainConfig and its parts, presets, per-method run configs), :mod:`.batches` (pairs or
-single views, resumable), :mod:`.trainer` (the loop: single process, CUDA + AMP, DDP under torchrun),
-:mod:`.cli` (the commands). Losses and checkpoints belong to the methods (:mod:`viewseg.model.losses`,
+Modules: :mod:`.config` (TrainConfig and its parts, presets, per-method run configs, retired keys),
+:mod:`.batches` (pairs or single views, resumable), :mod:`.trainer` (the run, step by step: single process,
+CUDA + AMP), :mod:`.noise` (noise-aware training), :mod:`.distributed` (DDP under torchrun), :mod:`.cli` (the
+commands). Losses and checkpoints belong to the methods (:mod:`viewseg.model.losses`,
 :mod:`viewseg.model.checkpoint`).
 """
 

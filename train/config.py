@@ -1,12 +1,15 @@
 """The training stage's configuration: one dataclass per part, named presets, YAML and ``--set`` overrides.
 
-``TrainConfig`` = ``model`` (:class:`viewseg.model.ModelConfig`) + ``data`` (:class:`DataConfig`) + ``optim``
-(:class:`OptimConfig`) + run settings. A run folder keeps the resolved config as ``config.yaml``
-(:func:`viewseg.core.config.config_to_yaml`); ``config_from_yaml(TrainConfig, text)`` reads it back with the same
-type checks as the command line's ``--set section.field=value`` (:func:`viewseg.core.config.apply_overrides`).
+``TrainConfig`` = ``method`` + ``model`` (the method's own config, :class:`viewseg.model.ModelConfig` for ViewSeg)
++ ``data`` (:class:`DataConfig`) + ``optim`` (:class:`OptimConfig`) + run settings; :func:`run_config_class`
+gives the class of one method's runs. A run folder keeps the resolved config as ``config.yaml``
+(:func:`viewseg.core.config.config_to_yaml`); :func:`run_config_from_yaml` reads it back with the same type checks
+as the command line's ``--set section.field=value`` (:func:`viewseg.core.config.apply_overrides`), and without the
+keys of retired experiments (:data:`RETIRED`).
 
 Presets (:data:`PRESETS`, :func:`preset`): ``cpu-tiny`` (tests), ``cpu-small`` (a demo on 2 CPU cores),
-``paper`` (the paper's setting, GPUs).
+``cpu-quality`` and ``cpu-quality-finetune`` (the quality benchmark), ``paper`` (the paper's setting, GPUs),
+``seg2d`` (the baselines' 2D network).
 """
 
 from __future__ import annotations
@@ -16,6 +19,8 @@ import dataclasses
 import functools
 import math
 from dataclasses import dataclass, field
+from typing import Generic, TypeVar
+
 import yaml
 
 from viewseg.core.config import ConfigError, config_from_dict
@@ -121,19 +126,25 @@ class OptimConfig:
     """Render a full target view (predicted vs true semantics, RGB, depth) every this many steps; 0 = never."""
 
 
+MethodConfig = TypeVar("MethodConfig")
+"""A method's own config dataclass (``Method.config_cls``: ViewSeg's :class:`viewseg.model.ModelConfig`, the 2D
+network's :class:`viewseg.model.seg2d.Seg2DConfig`, ...)."""
+
+
 @dataclass
-class TrainConfig:
-    """Everything a training run needs; saved as ``config.yaml`` in the run folder.
+class TrainConfig(Generic[MethodConfig]):
+    """Everything a training run of one method needs; saved as ``config.yaml`` in the run folder.
 
-    ``model`` is the config of the method named by ``method`` (:mod:`viewseg.model.registry`): this class is
-    ViewSeg's; :func:`run_config_class` gives every other method's (the same fields, ``model`` typed as that
-    method's config)."""
+    Generic over the method's own config, ``model``: the run config of method ``m`` is
+    :func:`run_config_class` (``m``), this class with ``method`` defaulting to ``m`` and ``model`` typed as (and
+    defaulting to) ``m``'s config, against which config.yaml and ``--set model.KEY=VALUE`` are checked. Every
+    preset is one (:data:`PRESETS`)."""
 
-    method: str = "viewseg"
+    method: str
     """The method to train (:data:`viewseg.model.registry.METHODS`): ``viewseg`` (pairs) or ``seg2d`` (the
     baselines' 2D network, single views)."""
-    model: ModelConfig = field(default_factory=ModelConfig)
-    """The method's config (ViewSeg: :class:`viewseg.model.ModelConfig`; seg2d: :class:`viewseg.model.seg2d.Seg2DConfig`)."""
+    model: MethodConfig
+    """The method's own config (``Method.config_cls`` of ``method``)."""
     data: DataConfig = field(default_factory=DataConfig)
     """The training data."""
     optim: OptimConfig = field(default_factory=OptimConfig)
@@ -166,9 +177,26 @@ class TrainConfig:
     """Name of the preset this config started from (informational)."""
 
 
+@functools.cache
+def run_config_class(method: str) -> type[TrainConfig]:
+    """The run config of ``method``: :class:`TrainConfig` over the method's config class (``Method.config_cls``),
+    with ``method`` defaulting to the name and ``model`` to the config's defaults (registered methods only:
+    :class:`viewseg.model.registry.UnknownMethodError` otherwise)."""
+    from viewseg.model.registry import method_class
+
+    mcls = method_class(method).config_cls
+    return dataclasses.make_dataclass(f"TrainConfig[{mcls.__name__}]",
+                                      [("method", str, field(default=method)),
+                                       ("model", mcls, field(default_factory=mcls))],
+                                      bases=(TrainConfig[mcls],))
+
+
 # ---------------------------------------------------------------------------------------------- presets
 
-CPU_TINY = TrainConfig(
+#: The run config of ViewSeg, the method of every preset but seg2d.
+ViewSegRun = run_config_class("viewseg")
+
+CPU_TINY = ViewSegRun(
     model=ModelConfig(backbone="resnet18", num_classes=41, n_coarse=8, n_fine=8),
     data=DataConfig(width=64, height=48, rays_per_image=64, source_rays_per_image=16),
     optim=OptimConfig(steps=4, log_every=1, checkpoint_every=2, keep_every=0, preview_every=4),
@@ -176,7 +204,7 @@ CPU_TINY = TrainConfig(
 )
 """For tests and smoke runs: ResNet-18, 64x48, 64 target rays + 4 x 16 source rays, 8 + 8 samples, 4 steps."""
 
-CPU_SMALL = TrainConfig(
+CPU_SMALL = ViewSegRun(
     model=ModelConfig(backbone="resnet34", num_classes=41, n_coarse=32, n_fine=32),
     data=DataConfig(width=128, height=96, rays_per_image=256, source_rays_per_image=64),
     optim=OptimConfig(steps=2000, log_every=10, checkpoint_every=100, keep_every=1000, preview_every=500),
@@ -184,7 +212,7 @@ CPU_SMALL = TrainConfig(
 )
 """A demo on 2 CPU cores: ResNet-34, 128x96, 256 target rays + 4 x 64 source rays, 32 + 32 samples."""
 
-CPU_QUALITY = TrainConfig(
+CPU_QUALITY = ViewSegRun(
     model=ModelConfig(backbone="resnet34", num_classes=41, n_coarse=24, n_fine=24, density_activation="softplus",
                       freeze_encoder_bn=False, semantic_skip=True, semantic_skip_pool="learned"),
     data=DataConfig(width=128, height=96, rays_per_image=512, source_rays_per_image=64, camera_noise_fraction=0.25),
@@ -214,7 +242,7 @@ raised to match (``model.semantic_weight`` 0.3 instead of the paper's 0.04), so 
 crowd out the labels. Pre-training keeps cpu-quality (no depth loss). ``benchmarks/quality.py`` fine-tunes with
 it (``--finetune-preset``); its measurements: docs/experiments.md and docs/quality.md."""
 
-PAPER = TrainConfig(
+PAPER = ViewSegRun(
     model=ModelConfig(backbone="resnet50", num_classes=41, n_coarse=64, n_fine=64),
     data=DataConfig(width=1024, height=768, rays_per_image=1024, source_rays_per_image=256),
     optim=OptimConfig(lr=5e-4, steps=25_000, batch_size=1, log_every=50, checkpoint_every=1000,
@@ -226,21 +254,6 @@ samples, 4 sources, Adam 5e-4, batch 1 per GPU (the paper: 32 GPUs, 13 epochs; 2
 ~60k pairs at 32 GPUs, an estimate: set ``optim.steps`` for your data). Source-view rays: 256 per source view
 (1024 per item), our choice. Encoder weights: random unless ``--set model.encoder_weights=imagenet`` (needs the
 network) or a local file."""
-
-# ---------------------------------------------------------------------------------------------- other methods
-
-
-@functools.cache
-def run_config_class(method: str) -> type:
-    """The run config of ``method``: :class:`TrainConfig` with ``model`` typed as the method's config class."""
-    from viewseg.model.registry import method_class
-
-    mcls = method_class(method).config_cls
-    if mcls is ModelConfig:
-        return TrainConfig
-    return dataclasses.make_dataclass(f"{mcls.__name__}Run", [("model", mcls, field(default_factory=mcls))],
-                                      bases=(TrainConfig,))
-
 
 def saved_config(d: dict, source: str = "") -> dict:
     """A run config mapping saved by an earlier version (config.yaml, a checkpoint's config) without the
@@ -270,7 +283,7 @@ def run_config_from_yaml(text: str, source: str = ""):
 
 
 SEG2D = run_config_class("seg2d")(
-    method="seg2d", model=Seg2DConfig(backbone="resnet34", num_classes=41),
+    model=Seg2DConfig(backbone="resnet34", num_classes=41),
     data=DataConfig(width=128, height=96),
     optim=OptimConfig(lr=5e-4, steps=300, batch_size=8, log_every=10, checkpoint_every=50, keep_every=0,
                       preview_every=0),
@@ -316,8 +329,8 @@ def validate(cfg: TrainConfig) -> None:
         raise ConfigError(f"method: {e}") from e
     expected = type(cls().model)
     if not isinstance(m, expected):
-        raise ConfigError(f"model: method {cfg.method!r} takes a {expected.__name__}, got "
-                          f"{type(m).__name__} (choose the method with --method or a preset, before --set)")
+        raise ConfigError(f"model: method {cfg.method!r} takes a {expected.__name__}, got {type(m).__name__} "
+                          f"(a run config of another method: the method comes with its preset, --preset)")
     if d.label_set not in LABEL_SET_NAMES:
         raise ConfigError(f"data.label_set: {d.label_set!r} is not one of {', '.join(LABEL_SET_NAMES)}")
     k = get_label_set(d.label_set).num_classes

@@ -5,17 +5,16 @@ kind of data (:mod:`.batches`: pairs with sampled rays, or single views). One st
 source-camera noise (pairs), ``method.loss(batch)`` (ViewSeg renders target and source-view rays in ONE model
 call, :func:`viewseg.model.losses.pair_loss`), backward and an Adam step.
 
-Noise-aware training (``data.camera_noise_deg`` > 0, :func:`noisy_sources`): before the step, every source
-camera of the batch is perturbed as in :mod:`viewseg.trajectories.noise`, with a key made of the step, the
-process rank and the item, so the noise is fresh at every step, the same in a resumed run, and independent of
-the data order. The model then only knows the noisy poses: features are projected with them and the source-view
-rays start from them (as with real noisy poses, whose true values are unknown); the target camera stays exact.
-``data.camera_noise_fraction`` perturbs only that fraction of the steps (:func:`noisy_step`).
+Noise-aware training (``data.camera_noise_deg`` > 0): :mod:`.noise`.
 
 Devices: ``auto`` takes CUDA when present, with mixed precision (``torch.autocast``, bf16 when the GPU supports
 it, else fp16 with a GradScaler). Under ``torchrun`` (WORLD_SIZE > 1) every process trains a
-DistributedDataParallel replica on its shard of the pairs (DistributedSampler; gloo on CPU, nccl on CUDA) and
-only rank 0 writes to the run folder.
+DistributedDataParallel replica on its shard of the pairs (:mod:`.distributed`) and only rank 0 writes to the
+run folder.
+
+The steps of a run (:class:`_Run`, in :func:`_train`'s order): the checkpoint to resume, checked against the
+config; the batches, the method and Adam; their resumed or initial weights; compilation and DDP; the run
+folder's outputs; then the loop: a step, its log record, preview and checkpoint when due.
 
 Run folder (``TrainConfig.out_dir``)::
 
@@ -41,7 +40,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
 import random
 import time
 from dataclasses import dataclass, field
@@ -60,10 +58,11 @@ from viewseg.labelmaps import colorize
 from viewseg.model import checkpoint as ckpt_io
 from viewseg.model.inference import fast_bf16
 from viewseg.model.registry import build_method, method_class
-from viewseg.trajectories.noise import CameraNoise, perturb_batch
 
 from .batches import BATCH_SOURCES
 from .config import TrainConfig, learning_rate, saved_config, validate
+from .distributed import DistInfo, gather_rng, mean_terms, resolve_device, setup_distributed
+from .noise import camera_noise, noise_description, noisy_sources
 
 
 class RunFolderError(ValueError):
@@ -85,20 +84,6 @@ class TrainResult:
     """Wall time of every step of this call."""
 
 
-@dataclass(frozen=True)
-class DistInfo:
-    rank: int
-    world_size: int
-    local_rank: int
-    created: bool
-    """True when :func:`setup_distributed` started the process group (and tears it down)."""
-
-    @property
-    def is_main(self) -> bool:
-        return self.rank == 0
-
-
-
 def make_optimizer(model: torch.nn.Module, lr: float, device: torch.device) -> torch.optim.Adam:
     """Adam over all parameters, one group; the fused single-kernel form where torch has one (CPU and CUDA): same
     update rule, on 2 CPU cores 17 ms instead of 74 ms per step for ViewSeg's 220 tensors (23 M parameters). The
@@ -113,31 +98,6 @@ def set_learning_rate(optimizer: torch.optim.Optimizer, o, step: int) -> None:
     for group in optimizer.param_groups:
         group["lr"] = lr
 
-def setup_distributed(use_cuda: bool) -> DistInfo:
-    """Join the process group torchrun describes in the environment (WORLD_SIZE > 1), else a single process."""
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    if world <= 1:
-        return DistInfo(0, 1, 0, False)
-    created = not dist.is_initialized()
-    if created:
-        dist.init_process_group(backend="nccl" if use_cuda else "gloo")
-    return DistInfo(dist.get_rank(), dist.get_world_size(), int(os.environ.get("LOCAL_RANK", "0")), created)
-
-
-def resolve_device(name: str, info: DistInfo) -> torch.device:
-    cuda = torch.cuda.is_available()
-    if name == "cpu" or (name == "auto" and not cuda):
-        return torch.device("cpu")
-    if not cuda:
-        raise RuntimeError(f"device {name!r} asked for but CUDA is not available")
-    if info.world_size > 1:
-        dev = torch.device("cuda", info.local_rank)
-    else:
-        dev = torch.device(name if name.startswith("cuda") else "cuda")
-    torch.cuda.set_device(dev)
-    return dev
-
-
 def amp_dtype(cfg: TrainConfig, device: torch.device) -> torch.dtype | None:
     """Autocast dtype, or None for full precision (``amp`` off on CUDA; on a CPU ``cpu_amp`` off or no fast bf16)."""
     if device.type == "cpu":
@@ -147,43 +107,6 @@ def amp_dtype(cfg: TrainConfig, device: torch.device) -> torch.dtype | None:
     if cfg.amp_dtype == "bf16" or (cfg.amp_dtype == "auto" and torch.cuda.is_bf16_supported()):
         return torch.bfloat16
     return torch.float16
-
-
-def camera_noise(cfg: TrainConfig, step: int | None = None) -> CameraNoise | None:
-    """The training run's source-camera noise at optimiser step ``step`` (0-based; None = the run's setting),
-    seeded with ``optim.seed``, or None without noise. With ``data.camera_noise_fraction`` < 1, the steps that
-    :func:`noisy_step` leaves out are exact (None)."""
-    d = cfg.data
-    if d.camera_noise_deg <= 0 and d.camera_noise_translation <= 0:
-        return None
-    if step is not None and not noisy_step(cfg, step):
-        return None
-    return CameraNoise(d.camera_noise_deg, d.camera_noise_translation, cfg.optim.seed)
-
-
-def noisy_step(cfg: TrainConfig, step: int) -> bool:
-    """Whether optimiser step ``step`` (0-based) is one of the ``data.camera_noise_fraction`` of steps with
-    perturbed source cameras: a uniform draw seeded with ``(optim.seed, step)``, the same on every process and in a
-    resumed run. Always True at fraction 1, never at 0."""
-    f = cfg.data.camera_noise_fraction
-    if f >= 1.0 or f <= 0.0:
-        return f >= 1.0
-    return bool(np.random.default_rng([int(cfg.optim.seed), int(step), 0x6E6F6973]).random() < f)
-
-
-def noisy_sources(batch: PairSample, noise: CameraNoise, step: int, rank: int = 0) -> PairSample:
-    """The batch with perturbed source cameras for optimiser step ``step`` (0-based) of process ``rank``: item b
-    uses the key ``("train", step, rank, b)``; ``batch.src_c2w`` (B, V, 4, 4) is replaced, nothing else."""
-    keys = [("train", int(step), int(rank), b) for b in range(batch.src_c2w.shape[0])]
-    return dataclasses.replace(batch, src_c2w=perturb_batch(batch.src_c2w, noise, keys))  # (B, V, 4, 4)
-
-
-def _noise_description(d) -> str:
-    """The training log's words for the noise settings of DataConfig ``d`` ("" without noise)."""
-    if not (d.camera_noise_deg or d.camera_noise_translation):
-        return ""
-    return (f", source-camera noise {d.camera_noise_deg:g} deg / {d.camera_noise_translation:g} m"
-            + (f" on {100 * d.camera_noise_fraction:g}% of the steps" if d.camera_noise_fraction < 1 else ""))
 
 
 class _LossModule(torch.nn.Module):
@@ -218,24 +141,6 @@ def render_preview(method, sample: PairSample, label_set: str, device: torch.dev
     top = np.concatenate([true_rgb, colorize(true_sem, label_set), _depth_image(true_depth, vmax)], axis=1)
     bottom = np.concatenate([pred_rgb, colorize(pred_sem, label_set), _depth_image(pred.depth, vmax)], axis=1)
     return np.concatenate([top, bottom], axis=0)
-
-
-def _gather_rng(info: DistInfo) -> list[tuple[dict, dict]]:
-    mine = ckpt_io.capture_rng()
-    if info.world_size == 1:
-        return [mine]
-    out: list = [None] * info.world_size
-    dist.all_gather_object(out, mine)  # in memory between the processes; files never hold pickles
-    return out
-
-
-def _mean_terms(terms: dict[str, float], info: DistInfo) -> dict[str, float]:
-    if info.world_size == 1:
-        return terms
-    keys = sorted(terms)
-    t = torch.tensor([terms[k] for k in keys], dtype=torch.float64)
-    dist.all_reduce(t)
-    return {k: float(v) / info.world_size for k, v in zip(keys, t)}
 
 
 def trim_metrics(path: Path, last_step: int) -> None:
@@ -333,174 +238,260 @@ def _load_saved(path) -> ckpt_io.Checkpoint:
 
 def _train(cfg: TrainConfig, run_dir: Path, info: DistInfo, resume: bool, init_from, progress: bool,
            log: Callable[[str], None]) -> TrainResult:
-    from tqdm import tqdm
-
-    o, d = cfg.optim, cfg.data
-    device = resolve_device(cfg.device, info)
-    ac_dtype = amp_dtype(cfg, device)
-    last_path = run_dir / "checkpoints" / ckpt_io.LAST
-    if last_path.exists() and not resume:
-        raise RunFolderError(f"{run_dir}: holds a run already (checkpoints/{ckpt_io.LAST}); pass --resume to "
-                             f"continue it or choose another --out")
-    state = ckpt_io.load_checkpoint(last_path) if resume and last_path.exists() else None
-    if state is not None:  # saved before an experiment was retired: its keys dropped, or refused when on
-        state = dataclasses.replace(state, config=saved_config(state.config, str(last_path)))
-    if resume and state is None:
-        log(f"resume: no checkpoint in {run_dir / 'checkpoints'}, starting from step 0")
-    # the method first: another method's run differs in every model field, and "is a 'seg2d' run" says why
-    if state is not None and state.config.get("method", "viewseg") != cfg.method:
-        raise RunFolderError(f"{last_path}: is a {state.config.get('method', 'viewseg')!r} run, not {cfg.method!r}")
-    cfg_dict = dataclasses.asdict(cfg)
-    model_diff = [] if state is None else _changed_settings(
-        state.config, cfg_dict, ("model",), absent_differs=True, defaults=_field_defaults(cfg, ("model",)))
-    if model_diff:
-        raise RunFolderError(f"{last_path}: was trained with other model settings ({', '.join(model_diff)}); "
-                             f"resume with the same ones, or start a new run with --init-from")
-
-    # Seeds: every rank builds the same initial model, then (most methods) draws its own training randomness.
-    method_cls = method_class(cfg.method)
-    torch.manual_seed(o.seed)
-    np.random.seed(o.seed)
-    random.seed(o.seed)
-    batches = BATCH_SOURCES[method_cls.trains_on](cfg, info.rank, info.world_size, device.type == "cuda")
-    model = build_method(cfg.method, cfg.model).to(device)
-    if method_cls.reseed_per_rank:
-        torch.manual_seed(o.seed + 1 + info.rank)
-    optimizer = make_optimizer(model, o.lr, device)
-    scaler = torch.amp.GradScaler("cuda", enabled=ac_dtype == torch.float16)
-    step = 0
+    """One call of :func:`train` in this process, step by step (:class:`_Run`)."""
+    run = _Run(cfg, run_dir, info, log)
+    state = run.checkpoint_to_resume(resume)  # checked before anything is built
+    run.build()
     if state is not None:
-        model.load_state_dict(state.model)
-        optimizer.load_state_dict(state.optimizer)
+        run.resume_from(state, init_from)
+    else:
+        run.initialise(init_from)
+    run.prepare()
+    run.open_outputs(resumed=state is not None)
+    try:
+        return run.loop(progress, fresh=state is None)
+    finally:
+        run.close()
+
+
+class _Run:
+    """The pieces of one training run in one process and the steps that use them, in :func:`_train`'s order:
+    the checkpoint to resume; the method, its batches and Adam; their resumed or initial state; compilation and
+    DistributedDataParallel; the run folder's outputs; then the loop of steps with its logs, previews and
+    checkpoints. Only rank 0 writes (``info.is_main``)."""
+
+    def __init__(self, cfg: TrainConfig, run_dir: Path, info: DistInfo, log: Callable[[str], None]):
+        self.cfg, self.run_dir, self.info, self.log = cfg, run_dir, info, log
+        self.device = resolve_device(cfg.device, info)
+        self.ac_dtype = amp_dtype(cfg, self.device)
+        """The autocast dtype, or None for full precision."""
+        self.last_path = run_dir / "checkpoints" / ckpt_io.LAST
+        self.step = 0
+        """Optimiser steps done."""
+        self.pending = None
+        """The first batch, read before anything is written (:meth:`open_outputs`)."""
+        self.writer = self.metrics_file = None
+
+    # ------------------------------------------------------------------------------------------ load or resume
+    def checkpoint_to_resume(self, resume: bool) -> ckpt_io.Checkpoint | None:
+        """``last.ckpt`` to continue, or None to start anew; RunFolderError when the folder holds a run and
+        ``resume`` is off, or the run is another method's or was trained with other model settings."""
+        cfg, last_path = self.cfg, self.last_path
+        if last_path.exists() and not resume:
+            raise RunFolderError(f"{self.run_dir}: holds a run already (checkpoints/{ckpt_io.LAST}); pass --resume "
+                                 f"to continue it or choose another --out")
+        if not (resume and last_path.exists()):
+            if resume:
+                self.log(f"resume: no checkpoint in {self.run_dir / 'checkpoints'}, starting from step 0")
+            return None
+        state = _load_saved(last_path)  # saved before an experiment was retired: its keys dropped, or refused
+        # the method first: another method's run differs in every model field, and "is a 'seg2d' run" says why
+        if state.config.get("method", "viewseg") != cfg.method:
+            raise RunFolderError(f"{last_path}: is a {state.config.get('method', 'viewseg')!r} run, not "
+                                 f"{cfg.method!r}")
+        model_diff = _changed_settings(state.config, dataclasses.asdict(cfg), ("model",), absent_differs=True,
+                                       defaults=_field_defaults(cfg, ("model",)))
+        if model_diff:
+            raise RunFolderError(f"{last_path}: was trained with other model settings ({', '.join(model_diff)}); "
+                                 f"resume with the same ones, or start a new run with --init-from")
+        return state
+
+    # -------------------------------------------------------------------------------------------------- setup
+    def build(self) -> None:
+        """Seeds, the batches, the method and its optimiser: every rank builds the same initial model, then (most
+        methods, ``Method.reseed_per_rank``) draws its own training randomness."""
+        cfg, o, info = self.cfg, self.cfg.optim, self.info
+        method_cls = method_class(cfg.method)
+        torch.manual_seed(o.seed)
+        np.random.seed(o.seed)
+        random.seed(o.seed)
+        self.batches = BATCH_SOURCES[method_cls.trains_on](cfg, info.rank, info.world_size, self.device.type == "cuda")
+        self.model = build_method(cfg.method, cfg.model).to(self.device)
+        if method_cls.reseed_per_rank:
+            torch.manual_seed(o.seed + 1 + info.rank)
+        self.optimizer = make_optimizer(self.model, o.lr, self.device)
+        self.scaler = torch.amp.GradScaler("cuda", enabled=self.ac_dtype == torch.float16)
+        self.noisy = method_cls.trains_on == "pairs" and camera_noise(cfg) is not None
+        """Whether the source cameras are perturbed on (some) steps (:func:`camera_noise`)."""
+
+    def resume_from(self, state: ckpt_io.Checkpoint, init_from) -> None:
+        """The model, Adam, GradScaler, step, data position and this rank's RNG states of ``state``."""
+        self.model.load_state_dict(state.model)
+        self.optimizer.load_state_dict(state.optimizer)
         if state.scaler:
-            scaler.load_state_dict(state.scaler)
-        step = state.step
-        batches.restore(state.sampler)
-        rng = state.rng.get(info.rank)
-        if rng is None or len(state.rng) != info.world_size:
-            log(f"resume: checkpoint has RNG states of {len(state.rng)} process(es), this run has "
-                f"{info.world_size}; the continuation is not bit-exact")
+            self.scaler.load_state_dict(state.scaler)
+        self.step = state.step
+        self.batches.restore(state.sampler)
+        rng = state.rng.get(self.info.rank)
+        if rng is None or len(state.rng) != self.info.world_size:
+            self.log(f"resume: checkpoint has RNG states of {len(state.rng)} process(es), this run has "
+                     f"{self.info.world_size}; the continuation is not bit-exact")
             rng = rng or state.rng[0]
         ckpt_io.restore_rng(*rng)
-        log(f"resumed {last_path} at step {step}" + (f" (--init-from {init_from} ignored)" if init_from else ""))
-        changed = _changed_settings(state.config, cfg_dict, defaults=_field_defaults(cfg, ("data", "optim")))
+        self.log(f"resumed {self.last_path} at step {self.step}"
+                 + (f" (--init-from {init_from} ignored)" if init_from else ""))
+        cfg = self.cfg
+        changed = _changed_settings(state.config, dataclasses.asdict(cfg),
+                                    defaults=_field_defaults(cfg, ("data", "optim")))
         if changed:
-            spans = o.lr_schedule == "cosine" and any(c.startswith("optim.steps ") for c in changed)
-            log("resume: settings differ from the checkpoint's (" + ", ".join(changed) + "); the steps from here on "
-                "use the new ones" + ("; the cosine learning rate now spans the new optim.steps" if spans else ""))
-    else:
+            spans = cfg.optim.lr_schedule == "cosine" and any(c.startswith("optim.steps ") for c in changed)
+            self.log("resume: settings differ from the checkpoint's (" + ", ".join(changed) + "); the steps from "
+                     "here on use the new ones" + ("; the cosine learning rate now spans the new optim.steps"
+                                                   if spans else ""))
+
+    def initialise(self, init_from) -> None:
+        """A fresh run's weights: ``--init-from`` a checkpoint, then ``init_encoder_from`` another's encoder."""
         if init_from is not None:
-            ckpt_io.load_for_finetune(model, _load_saved(init_from), log)
-        if cfg.init_encoder_from:
-            ckpt_io.load_encoder_from(model, _load_saved(cfg.init_encoder_from), log)
+            ckpt_io.load_for_finetune(self.model, _load_saved(init_from), self.log)
+        if self.cfg.init_encoder_from:
+            ckpt_io.load_encoder_from(self.model, _load_saved(self.cfg.init_encoder_from), self.log)
 
-    if cfg.compile:
-        if hasattr(model, "compile_point_mlps"):
-            model.compile_point_mlps()
-        else:
-            log(f"compile: method {cfg.method} has no compiled path; training eagerly")
-    net: torch.nn.Module = _LossModule(model)
-    if info.world_size > 1:
-        net = torch.nn.parallel.DistributedDataParallel(
-            net, device_ids=[device.index] if device.type == "cuda" else None,
-            find_unused_parameters=getattr(cfg.model, "released_quirk", False))  # the quirk leaves blocks unused
+    def prepare(self) -> None:
+        """The method's compiled path (``compile``) and the module the steps call: the loss, in
+        DistributedDataParallel under torchrun."""
+        cfg = self.cfg
+        if cfg.compile and not self.model.compile_for_training():
+            self.log(f"compile: method {cfg.method} has no compiled path; training eagerly")
+        self.net: torch.nn.Module = _LossModule(self.model)
+        if self.info.world_size > 1:
+            self.net = torch.nn.parallel.DistributedDataParallel(
+                self.net, device_ids=[self.device.index] if self.device.type == "cuda" else None,
+                find_unused_parameters=self.model.ddp_find_unused_parameters)
 
-    # The first batch is read before anything is written: a bad dataset file leaves the run folder as it was.
-    pending = batches.next(step).to(device, non_blocking=True) if step < o.steps else None
-    writer = metrics_file = None
-    if info.is_main:
-        stale = remove_stale_temp_files(run_dir)  # temporary files of a killed earlier run (atomic writes)
-        if stale:
-            log(f"removed {len(stale)} temporary file(s) left by an interrupted run: "
-                f"{', '.join(str(q.relative_to(run_dir)) for q in stale[:4])}{' ...' if len(stale) > 4 else ''}")
-        (run_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
-        with atomic_write(run_dir / "config.yaml") as f:
-            f.write(config_to_yaml(cfg).encode())
-        from torch.utils.tensorboard import SummaryWriter
+    def open_outputs(self, resumed: bool) -> None:
+        """Read the first batch (a bad dataset file leaves the run folder as it was), then, on rank 0, remove the
+        temporary files of a killed run, write config.yaml and open the logs (metrics.jsonl trimmed to the
+        checkpoint's step)."""
+        cfg, run_dir, o = self.cfg, self.run_dir, self.cfg.optim
+        self.pending = self.batches.next(self.step).to(self.device, non_blocking=True) if self.step < o.steps \
+            else None
+        if self.info.is_main:
+            stale = remove_stale_temp_files(run_dir)  # temporary files of a killed earlier run (atomic writes)
+            if stale:
+                self.log(f"removed {len(stale)} temporary file(s) left by an interrupted run: "
+                         f"{', '.join(str(q.relative_to(run_dir)) for q in stale[:4])}"
+                         f"{' ...' if len(stale) > 4 else ''}")
+            (run_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
+            with atomic_write(run_dir / "config.yaml") as f:
+                f.write(config_to_yaml(cfg).encode())
+            from torch.utils.tensorboard import SummaryWriter
 
-        writer = SummaryWriter(str(run_dir / "logs"), purge_step=step if state is not None else None)
-        trim_metrics(run_dir / "metrics.jsonl", step)
-        metrics_file = open(run_dir / "metrics.jsonl", "a")
-    n_params = sum(p.numel() for p in model.parameters())
-    log(f"viewseg-train: {cfg.method}, {batches.describe()} at {d.width}x{d.height}, "
-        f"{n_params / 1e6:.2f} M parameters, device {device}"
-        f"{', ' + str(ac_dtype).removeprefix('torch.') + ' autocast' if ac_dtype else ''}, "
-        f"{info.world_size} process(es), steps {step} -> {o.steps}{_noise_description(d)}")
+            self.writer = SummaryWriter(str(run_dir / "logs"), purge_step=self.step if resumed else None)
+            trim_metrics(run_dir / "metrics.jsonl", self.step)
+            self.metrics_file = open(run_dir / "metrics.jsonl", "a")
+        n_params = sum(p.numel() for p in self.model.parameters())
+        ac = self.ac_dtype
+        self.log(f"viewseg-train: {cfg.method}, {self.batches.describe()} at {cfg.data.width}x{cfg.data.height}, "
+                 f"{n_params / 1e6:.2f} M parameters, device {self.device}"
+                 f"{', ' + str(ac).removeprefix('torch.') + ' autocast' if ac else ''}, "
+                 f"{self.info.world_size} process(es), steps {self.step} -> {o.steps}{noise_description(cfg.data)}")
 
-    def save(at: int) -> None:
-        rng = _gather_rng(info)
-        if not info.is_main:
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+        if self.metrics_file is not None:
+            self.metrics_file.close()
+
+    # ----------------------------------------------------------------------------------------------- the loop
+    def loop(self, progress: bool, fresh: bool) -> TrainResult:
+        """The steps up to ``optim.steps``, each followed by its log record, preview and checkpoint when due; a
+        ``fresh`` run of 0 steps still leaves its initial checkpoint."""
+        from tqdm import tqdm
+
+        o = self.cfg.optim
+        result = TrainResult(self.model, self.step, self.run_dir)
+        window: list[float] = []
+        bar = tqdm(total=o.steps, initial=self.step, desc="train", unit="step", disable=not progress,
+                   dynamic_ncols=True)
+        self.model.train()
+        try:
+            while self.step < o.steps:
+                t0 = time.perf_counter()
+                batch = self.pending if self.pending is not None else \
+                    self.batches.next(self.step).to(self.device, non_blocking=True)
+                self.pending = None
+                terms = self.train_step(batch)
+                self.step += 1
+                dt = time.perf_counter() - t0
+                result.step_seconds.append(dt)
+                window.append(dt)
+                bar.update(1)
+                if self.step % o.log_every == 0 or self.step == o.steps:
+                    rec = self.log_record(terms, window)
+                    window = []
+                    result.history.append(rec)
+                    bar.set_postfix(loss=f"{rec['loss']:.4f}")
+                if self.info.is_main and o.preview_every and self.step % o.preview_every == 0:
+                    self.preview()
+                if self.step % o.checkpoint_every == 0 or self.step == o.steps:
+                    self.save()
+            if fresh and o.steps == 0:
+                self.save()
+        finally:
+            bar.close()
+        result.step = self.step
+        return result
+
+    def train_step(self, batch):
+        """One optimiser step (:attr:`step`, 0-based) on ``batch``: its source cameras perturbed when the step
+        is a noisy one, the method's loss under autocast, backward and Adam; returns the loss terms."""
+        step, cfg = self.step, self.cfg
+        noise = camera_noise(cfg, step) if self.noisy else None
+        if noise is not None:
+            batch = noisy_sources(batch, noise, step, self.info.rank)
+        self.optimizer.zero_grad(set_to_none=True)
+        set_learning_rate(self.optimizer, cfg.optim, step)
+        with torch.autocast(self.device.type, dtype=self.ac_dtype or torch.float32, enabled=self.ac_dtype is not None):
+            terms = self.net(batch)
+        if not math.isfinite(terms.as_dict()["total"]):
+            where = f" (pair {batch.scene} target {batch.target})" if isinstance(batch, PairSample) else ""
+            raise FloatingPointError(f"step {step + 1}: loss is {terms.as_dict()}{where}; the training diverged "
+                                     f"(weights loaded from checkpoints are checked to be finite): lower optim.lr?")
+        self.scaler.scale(terms.total).backward()
+        self.scaler.step(self.optimizer)
+        self.scaler.update()
+        return terms
+
+    def log_record(self, terms, window: list[float]) -> dict:
+        """The metrics record of the step just done (loss terms averaged over the processes, lr, mean step time
+        over ``window``), written by rank 0 to TensorBoard and metrics.jsonl."""
+        vals = mean_terms(terms.as_dict(), self.info)
+        rec = {"step": self.step, **self.batches.log_fields(), "loss": vals.pop("total"), **vals,
+               "lr": self.optimizer.param_groups[0]["lr"], "s_per_step": sum(window) / len(window)}
+        if self.batches.rays_per_step:
+            rec["rays_per_s"] = self.batches.rays_per_step * self.info.world_size * len(window) / sum(window)
+        if self.info.is_main:
+            self.writer.add_scalar("loss/total", rec["loss"], self.step)
+            for k, v in vals.items():
+                self.writer.add_scalar(f"loss/{k}", v, self.step)
+            self.writer.add_scalar("lr", rec["lr"], self.step)
+            if "rays_per_s" in rec:
+                self.writer.add_scalar("rays_per_s", rec["rays_per_s"], self.step)
+            self.metrics_file.write(json.dumps(rec) + "\n")
+            self.metrics_file.flush()
+        return rec
+
+    def preview(self) -> None:
+        """Rank 0: the preview image of the step just done, to TensorBoard and previews/ (methods without a
+        preview sample: none)."""
+        sample = self.batches.preview_sample()
+        if sample is None:
             return
+        img = render_preview(self.model, sample, self.cfg.data.label_set, self.device)
+        self.writer.add_image("preview/true_top_pred_bottom", img, self.step, dataformats="HWC")
+        (self.run_dir / "previews").mkdir(exist_ok=True)
+        images.write_rgb(self.run_dir / "previews" / f"step_{self.step:06d}.png", img)
+
+    def save(self) -> None:
+        """checkpoints/last.ckpt at the current step (every rank's RNG states gathered; rank 0 writes), and a
+        kept copy every ``optim.keep_every`` steps."""
+        rng = gather_rng(self.info)
+        if not self.info.is_main:
+            return
+        o, at = self.cfg.optim, self.step
         path = ckpt_io.save_checkpoint(
-            last_path, model_state=model.state_dict(), optimizer_state=optimizer.state_dict(), step=at,
-            config=dataclasses.asdict(cfg), sampler_state=batches.state(),
-            rng_states=rng, scaler_state=scaler.state_dict() if scaler.is_enabled() else None)
+            self.last_path, model_state=self.model.state_dict(), optimizer_state=self.optimizer.state_dict(),
+            step=at, config=dataclasses.asdict(self.cfg), sampler_state=self.batches.state(),
+            rng_states=rng, scaler_state=self.scaler.state_dict() if self.scaler.is_enabled() else None)
         if o.keep_every and at % o.keep_every == 0:
             copy_file(path, path.parent / ckpt_io.step_name(at), link=True)  # a hard link where possible
-
-    result = TrainResult(model, step, run_dir)
-    noisy = method_cls.trains_on == "pairs" and camera_noise(cfg) is not None
-    window: list[float] = []
-    bar = tqdm(total=o.steps, initial=step, desc="train", unit="step", disable=not progress, dynamic_ncols=True)
-    model.train()
-    try:
-        while step < o.steps:
-            t0 = time.perf_counter()
-            batch = pending if pending is not None else batches.next(step).to(device, non_blocking=True)
-            pending = None
-            noise = camera_noise(cfg, step) if noisy else None
-            if noise is not None:
-                batch = noisy_sources(batch, noise, step, info.rank)
-            optimizer.zero_grad(set_to_none=True)
-            set_learning_rate(optimizer, o, step)
-            with torch.autocast(device.type, dtype=ac_dtype or torch.float32, enabled=ac_dtype is not None):
-                terms = net(batch)
-            if not math.isfinite(terms.as_dict()["total"]):
-                where = f" (pair {batch.scene} target {batch.target})" if isinstance(batch, PairSample) else ""
-                raise FloatingPointError(f"step {step + 1}: loss is {terms.as_dict()}{where}; the training diverged "
-                                         f"(weights loaded from checkpoints are checked to be finite): lower optim.lr?")
-            scaler.scale(terms.total).backward()
-            scaler.step(optimizer)
-            scaler.update()
-            step += 1
-            dt = time.perf_counter() - t0
-            result.step_seconds.append(dt)
-            window.append(dt)
-            bar.update(1)
-            if step % o.log_every == 0 or step == o.steps:
-                vals = _mean_terms(terms.as_dict(), info)
-                rec = {"step": step, **batches.log_fields(), "loss": vals.pop("total"), **vals,
-                       "lr": optimizer.param_groups[0]["lr"], "s_per_step": sum(window) / len(window)}
-                if batches.rays_per_step:
-                    rec["rays_per_s"] = batches.rays_per_step * info.world_size * len(window) / sum(window)
-                window = []
-                result.history.append(rec)
-                bar.set_postfix(loss=f"{rec['loss']:.4f}")
-                if info.is_main:
-                    writer.add_scalar("loss/total", rec["loss"], step)
-                    for k, v in vals.items():
-                        writer.add_scalar(f"loss/{k}", v, step)
-                    writer.add_scalar("lr", rec["lr"], step)
-                    if "rays_per_s" in rec:
-                        writer.add_scalar("rays_per_s", rec["rays_per_s"], step)
-                    metrics_file.write(json.dumps(rec) + "\n")
-                    metrics_file.flush()
-            preview = batches.preview_sample() if info.is_main and o.preview_every and step % o.preview_every == 0 \
-                else None
-            if preview is not None:
-                img = render_preview(model, preview, d.label_set, device)
-                writer.add_image("preview/true_top_pred_bottom", img, step, dataformats="HWC")
-                (run_dir / "previews").mkdir(exist_ok=True)
-                images.write_rgb(run_dir / "previews" / f"step_{step:06d}.png", img)
-            if step % o.checkpoint_every == 0 or step == o.steps:
-                save(step)
-        if state is None and o.steps == 0:
-            save(step)  # a run of 0 steps still leaves its (initial) checkpoint
-    finally:
-        bar.close()
-        if writer is not None:
-            writer.close()
-        if metrics_file is not None:
-            metrics_file.close()
-    result.step = step
-    return result
