@@ -275,14 +275,15 @@ def load_for_finetune(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[s
     """Initialise ``model`` from a checkpoint's weights (``--init-from``); returns the re-initialised names.
 
     Parameters whose shape differs only in the class dimension (the checkpoint's ``model.num_classes`` against
-    the model's) belong to the semantic head: they keep the model's fresh initialisation, and a message names
-    them. The method's ``zero_start_layers`` (:func:`zero_start_names`; ViewSeg's view gates ``skip_gate``) that
-    the checkpoint lacks start at zero, where the model computes what the checkpoint did, and a message names them.
-    Any other shape mismatch, missing or unexpected parameter raises :class:`CheckpointError` naming it.
+    the method's :attr:`~viewseg.model.method.Method.num_classes`) belong to the semantic head: they keep the
+    model's fresh initialisation, and a message names them. The method's ``zero_start_layers``
+    (:func:`zero_start_names`; ViewSeg's view gates ``skip_gate``) that the checkpoint lacks start at zero, where
+    the model computes what the checkpoint did, and a message names them. Any other shape mismatch, missing or
+    unexpected parameter raises :class:`CheckpointError` naming it.
     """
     own = model.state_dict()
     old_k = int(ckpt.config.get("model", {}).get("num_classes", -1))
-    new_k = int(getattr(getattr(model, "cfg", None), "num_classes", -1))
+    new_k = int(model.num_classes)
     zero_started = zero_start_names(model, set(own) - set(ckpt.model))
     missing = sorted(set(own) - set(ckpt.model) - set(zero_started))
     unexpected = sorted(set(ckpt.model) - set(own))
@@ -315,16 +316,14 @@ def load_for_finetune(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[s
     return reinit + zero_started
 
 
-def load_encoder_from(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[str], None] = print) -> int:
-    """Copy a checkpoint's ``encoder.*`` weights (any method with a :class:`~viewseg.model.encoder.SegmentationEncoder`
-    named ``encoder``: ViewSeg, the seg2d network) into ``model.encoder``; returns the number of tensors loaded.
+def load_encoder_state(encoder: torch.nn.Module, ckpt: Checkpoint, log: Callable[[str], None] = print) -> int:
+    """Copy a checkpoint's ``encoder.*`` weights (a method whose :class:`~viewseg.model.encoder.SegmentationEncoder`
+    is named ``encoder``: ViewSeg, the seg2d network) into ``encoder``; returns the number of tensors loaded. For
+    the methods' :meth:`~viewseg.model.method.Method.init_encoder_from` (``init_encoder_from``).
 
     Raises :class:`CheckpointError` naming the file when the checkpoint has no encoder or one of another
     architecture (backbone, feature_dim).
     """
-    encoder = getattr(model, "encoder", None)
-    if encoder is None:
-        raise CheckpointError(f"the model ({type(model).__name__}) has no encoder to initialise from {ckpt.path}")
     theirs = {k[len("encoder."):]: v for k, v in ckpt.model.items() if k.startswith("encoder.")}
     if not theirs:
         raise CheckpointError(f"{ckpt.path}: has no encoder.* weights (method {ckpt.config.get('method')!r})")
@@ -338,28 +337,4 @@ def load_encoder_from(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[s
                               f"unexpected {unexpected[:4]}, other shapes {sorted(bad)[:4]}")
     encoder.load_state_dict(theirs)
     log(f"init-encoder-from {ckpt.path}: {len(theirs)} encoder tensors ({arch}, step {ckpt.step})")
-    return len(theirs) + _load_semantic_skip(model, ckpt, log)
-
-
-def _load_semantic_skip(model: torch.nn.Module, ckpt: Checkpoint, log: Callable[[str], None]) -> int:
-    """Copy a 2D network's ``classifier`` (1x1 convolution C -> K) into the semantic skip (``lin_sem``) of every
-    implicit function of ``model`` that has one; returns the number of tensors copied. CheckpointError naming the
-    file when the model has a skip and the checkpoint's classifier is missing or has another number of classes."""
-    mlps = [m for m in model.modules() if getattr(m, "lin_sem", None) is not None]
-    if not mlps:
-        return 0
-    w, b = ckpt.model.get("classifier.weight"), ckpt.model.get("classifier.bias")
-    if w is None or b is None:
-        raise CheckpointError(f"{ckpt.path}: has no classifier.* weights (method {ckpt.config.get('method')!r}) for "
-                              f"model.semantic_skip: initialise the encoder from a 2D segmentation (seg2d) run")
-    lin = mlps[0].lin_sem
-    if tuple(w.shape[:2]) != tuple(lin.weight.shape) or tuple(b.shape) != tuple(lin.bias.shape):
-        raise CheckpointError(f"{ckpt.path}: its classifier maps {w.shape[1]} channels to {w.shape[0]} classes; "
-                              f"model.semantic_skip needs {lin.weight.shape[1]} -> {lin.weight.shape[0]}")
-    with torch.no_grad():
-        for m in mlps:
-            m.lin_sem.weight.copy_(w.reshape(lin.weight.shape))
-            m.lin_sem.bias.copy_(b)
-    log(f"init-encoder-from {ckpt.path}: its classifier ({w.shape[0]} classes) as the semantic skip of "
-        f"{len(mlps)} implicit function(s)")
-    return 2 * len(mlps)
+    return len(theirs)

@@ -14,8 +14,10 @@ A method is an ``nn.Module`` that
 
 The rest has defaults that a method overrides where it has something to say: the trainer's compiled path
 (:meth:`compile_for_training`), what DistributedDataParallel must know (:attr:`ddp_find_unused_parameters`), the
-evaluation's inference setting (:meth:`set_inference`), reseeding per process, retired config keys and layers
-that start at zero for ``--init-from``. The trainer optimises ``parameters()`` with one Adam group.
+evaluation's inference setting (:meth:`set_inference`), reseeding per process, retired config keys, and what
+fine-tuning needs: the class dimension ``--init-from`` may change (:attr:`num_classes`), the layers that start at
+zero and the encoder ``init_encoder_from`` copies (:meth:`init_encoder_from`). The trainer optimises
+``parameters()`` with one Adam group.
 
 One trainer (:mod:`viewseg.train.trainer`) and one evaluation loop (:mod:`viewseg.eval.evaluate`) serve every
 method, and ask a method for nothing else. ARCHITECTURE.md shows a complete toy method.
@@ -103,6 +105,21 @@ class Method:
         """Whether some parameters may get no gradient in a training step (DistributedDataParallel's
         ``find_unused_parameters``, which costs a graph traversal per step); default False."""
         return False
+
+    @property
+    def num_classes(self) -> int:
+        """Logits per pixel of the method's semantic head, -1 for none (the default). ``--init-from`` a checkpoint
+        with another ``model.num_classes`` re-initialises the parameters that differ only in this dimension
+        (:func:`viewseg.model.checkpoint.load_for_finetune`)."""
+        return -1
+
+    def init_encoder_from(self, ckpt, log=print) -> int:
+        """Initialise the method's image encoder from checkpoint ``ckpt`` (a
+        :class:`viewseg.model.checkpoint.Checkpoint`; ``init_encoder_from``), saying what it loaded through
+        ``log``; returns the number of tensors loaded. The default: a CheckpointError, the method has no encoder."""
+        from viewseg.model.checkpoint import CheckpointError
+
+        raise CheckpointError(f"the model ({type(self).__name__}) has no encoder to initialise from {ckpt.path}")
 
     def set_inference(self, mode: str) -> None:
         """How :meth:`predict` computes from now on, one of :data:`INFERENCE_MODES`; a method with one way to

@@ -20,6 +20,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from viewseg.labelmaps import IGNORE_INDEX
+from viewseg.model.checkpoint import load_encoder_state
 from viewseg.model.config import BACKBONES
 from viewseg.model.encoder import SegmentationEncoder
 from viewseg.model.method import Method, TargetPrediction
@@ -105,6 +106,15 @@ class Seg2DNet(nn.Module, Method):
         self.classifier = nn.Conv2d(cfg.feature_dim, cfg.num_classes, kernel_size=1)
         self.depth_head = nn.Conv2d(cfg.feature_dim, 1, kernel_size=1)
         nn.init.constant_(self.depth_head.bias, 1.0)  # softplus(1) = 1.3 m: a room-scale start
+
+    @property
+    def num_classes(self) -> int:
+        """``model.num_classes``."""
+        return self.cfg.num_classes
+
+    def init_encoder_from(self, ckpt, log=print) -> int:
+        """The checkpoint's ``encoder.*`` weights (:func:`~viewseg.model.checkpoint.load_encoder_state`)."""
+        return load_encoder_state(self.encoder, ckpt, log)
 
     def forward(self, images: torch.Tensor) -> Seg2DOutput:
         """(N, 3, H, W) RGB in [0, 1], H and W divisible by 16 -> :class:`Seg2DOutput` at (H, W)."""

@@ -13,6 +13,7 @@ from torch import nn
 from torch.profiler import record_function
 
 from viewseg.core.camera_torch import pixel_grid, rays_for_pixels, rotate_to_camera, world_to_camera
+from viewseg.model.checkpoint import CheckpointError, load_encoder_state
 from viewseg.model.config import RETIRED, ModelConfig
 from viewseg.model.encoder import FEATURE_STRIDE, SegmentationEncoder
 from viewseg.model.encoding import encoding_dim, point_encoding
@@ -104,6 +105,40 @@ class ViewSeg(nn.Module, Method):
         if mode not in modes:
             raise ValueError(f"inference mode must be one of {', '.join(modes)}, got {mode!r}")
         self.inference = modes[mode]
+
+    @property
+    def num_classes(self) -> int:
+        """``model.num_classes``."""
+        return self.cfg.num_classes
+
+    def init_encoder_from(self, ckpt, log=print) -> int:
+        """The checkpoint's ``encoder.*`` weights (:func:`~viewseg.model.checkpoint.load_encoder_state`) and, with
+        ``model.semantic_skip``, its 2D classifier as the skip (:meth:`_init_semantic_skip`)."""
+        return load_encoder_state(self.encoder, ckpt, log) + self._init_semantic_skip(ckpt, log)
+
+    def _init_semantic_skip(self, ckpt, log) -> int:
+        """Copy a 2D network's ``classifier`` (1x1 convolution C -> K) into the semantic skip (``lin_sem``) of each
+        implicit function that has one; returns the number of tensors copied. CheckpointError naming the file when
+        the model has a skip and the checkpoint's classifier is missing or has another number of classes."""
+        mlps = [m for m in (self.mlp_coarse, self.mlp_fine) if m is not None and m.lin_sem is not None]
+        if not mlps:
+            return 0
+        w, b = ckpt.model.get("classifier.weight"), ckpt.model.get("classifier.bias")
+        if w is None or b is None:
+            raise CheckpointError(f"{ckpt.path}: has no classifier.* weights (method {ckpt.config.get('method')!r}) "
+                                  f"for model.semantic_skip: initialise the encoder from a 2D segmentation (seg2d) "
+                                  f"run")
+        lin = mlps[0].lin_sem
+        if tuple(w.shape[:2]) != tuple(lin.weight.shape) or tuple(b.shape) != tuple(lin.bias.shape):
+            raise CheckpointError(f"{ckpt.path}: its classifier maps {w.shape[1]} channels to {w.shape[0]} classes; "
+                                  f"model.semantic_skip needs {lin.weight.shape[1]} -> {lin.weight.shape[0]}")
+        with torch.no_grad():
+            for m in mlps:
+                m.lin_sem.weight.copy_(w.reshape(lin.weight.shape))
+                m.lin_sem.bias.copy_(b)
+        log(f"init-encoder-from {ckpt.path}: its classifier ({w.shape[0]} classes) as the semantic skip of "
+            f"{len(mlps)} implicit function(s)")
+        return 2 * len(mlps)
 
     def _point_mlp(self, fine: bool):
         compiled = self.__dict__.get("_compiled_mlps")

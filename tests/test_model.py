@@ -475,6 +475,42 @@ def test_released_quirk_uses_only_lin_in_lin_z_and_the_last_head_blocks():
             torch.testing.assert_close(before, after)
 
 
+def test_init_encoder_from_loads_the_encoder_and_a_2d_classifier_as_the_semantic_skip():
+    """``Method.init_encoder_from``: the default has no encoder; the 2D network loads its encoder, ViewSeg its
+    encoder and, with the semantic skip, the 2D network's classifier as each implicit function's ``lin_sem``."""
+    from pathlib import Path
+
+    from viewseg.model.checkpoint import Checkpoint, CheckpointError
+    from viewseg.model.method import Method
+    from viewseg.model.seg2d import Seg2DConfig, Seg2DNet
+
+    torch.manual_seed(0)
+    seg_cfg = Seg2DConfig(backbone="resnet18", num_classes=5, feature_dim=16)
+    seg = Seg2DNet(seg_cfg)
+    ckpt = Checkpoint(Path("seg/last.ckpt"), 7, {"method": "seg2d", "model": dataclasses.asdict(seg_cfg)},
+                      seg.state_dict(), None, None, {}, {})
+    n, logs = len(seg.encoder.state_dict()), []
+    other = Seg2DNet(seg_cfg)
+    assert other.init_encoder_from(ckpt, logs.append) == n and other.num_classes == 5
+    assert all(torch.equal(v, seg.encoder.state_dict()[k]) for k, v in other.encoder.state_dict().items())
+    assert not torch.equal(other.classifier.weight, seg.classifier.weight)  # the encoder only
+    model = ViewSeg(tiny_config(feature_dim=16, semantic_skip=True))
+    assert model.init_encoder_from(ckpt, logs.append) == n + 4 and model.num_classes == 5
+    for mlp in (model.mlp_coarse, model.mlp_fine):
+        assert torch.equal(mlp.lin_sem.weight, seg.classifier.weight[:, :, 0, 0])
+        assert torch.equal(mlp.lin_sem.bias, seg.classifier.bias)
+    encoder_line = f"init-encoder-from seg/last.ckpt: {n} encoder tensors (backbone 'resnet18', feature_dim 16, step 7)"
+    assert logs == [encoder_line, encoder_line, "init-encoder-from seg/last.ckpt: its classifier (5 classes) as the "
+                    "semantic skip of 2 implicit function(s)"]
+
+    class NoEncoder(torch.nn.Module, Method):
+        pass
+
+    with pytest.raises(CheckpointError, match=r"^the model \(NoEncoder\) has no encoder to initialise from seg/last"):
+        NoEncoder().init_encoder_from(ckpt)
+    assert NoEncoder().num_classes == -1
+
+
 @pytest.mark.parametrize("fmt", ["pt", "safetensors"])
 def test_encoder_weights_load_from_a_local_file(tmp_path, fmt):
     import torchvision

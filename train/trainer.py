@@ -344,7 +344,7 @@ class _Run:
         if init_from is not None:
             ckpt_io.load_for_finetune(self.model, _load_saved(init_from), self.log)
         if self.cfg.init_encoder_from:
-            ckpt_io.load_encoder_from(self.model, _load_saved(self.cfg.init_encoder_from), self.log)
+            self.model.init_encoder_from(_load_saved(self.cfg.init_encoder_from), self.log)
 
     def prepare(self) -> None:
         """The method's compiled path (``compile``) and the module the steps call: the loss, in
