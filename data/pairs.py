@@ -82,9 +82,6 @@ class PairSample:
     """Target view index in the scene."""
     sources: tuple[int, ...]
     """Source view indices in the scene (V)."""
-    src_ray_c2w: torch.Tensor | None = None
-    """(V, 4, 4) the cameras the source-view rays start from, where they are not ``src_c2w``; None = ``src_c2w``
-    (every batch the trainer makes: the retired ``data.camera_noise_source_rays=exact`` set it)."""
 
     def _map(self, fn) -> "PairSample":
         return PairSample(**{f.name: fn(v) if isinstance(v := getattr(self, f.name), torch.Tensor) else v
@@ -120,7 +117,7 @@ def collate_pairs(items: Sequence[PairSample]) -> PairSample:
         vals = [getattr(it, f.name) for it in items]
         if isinstance(vals[0], torch.Tensor):
             out[f.name] = torch.stack(vals)
-        elif vals[0] is None and f.name in (*_WHOLE_IMAGES, "src_ray_c2w"):
+        elif vals[0] is None and f.name in _WHOLE_IMAGES:
             if any(v is not None for v in vals):
                 raise ValueError(f"collate_pairs: {f.name} present in some items only")
             out[f.name] = None

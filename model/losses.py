@@ -148,15 +148,14 @@ def make_rays(batch) -> Rays:
     """Target rays (B, R) followed by the source-view rays (B, V * Rs), world frame, for one model call.
 
     ``batch`` is a batched :class:`viewseg.data.pairs.PairSample` (``src_uv`` view-major: rows v*Rs .. (v+1)*Rs-1
-    lie in source view v); the source-view rays start from ``src_ray_c2w`` where it is set, else ``src_c2w``.
+    lie in source view v); the source-view rays start from ``src_c2w``.
     """
     B, V = batch.src_rgb.shape[:2]
     parts = [Rays(*rays_for_pixels(batch.tgt_K, batch.tgt_c2w, batch.tgt_uv))]  # (B, R)
     n_src = batch.src_uv.shape[1]
     if n_src:
         Rs = n_src // V
-        ray_c2w = batch.src_c2w if batch.src_ray_c2w is None else batch.src_ray_c2w  # (B, V, 4, 4)
-        origins, dirs = rays_for_pixels(batch.src_K.reshape(B * V, 3, 3), ray_c2w.reshape(B * V, 4, 4),
+        origins, dirs = rays_for_pixels(batch.src_K.reshape(B * V, 3, 3), batch.src_c2w.reshape(B * V, 4, 4),
                                         batch.src_uv.reshape(B * V, Rs, 2))  # (B*V, Rs, 3)
         parts.append(Rays(origins.reshape(B, V * Rs, 3), dirs.reshape(B, V * Rs, 3)))
     return Rays.cat(parts)
