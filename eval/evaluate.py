@@ -54,15 +54,26 @@ def load_model(checkpoint: str | Path, device: str | torch.device = "cpu", metho
     """The method of a training checkpoint (file or run folder), in eval mode, and the run's config dict
     (:func:`viewseg.model.registry.load_method`: ``method`` evaluates shared weights as another method).
 
+    The config is read as training reads it (:func:`viewseg.train.config.saved_config`): retired settings at their
+    off values are dropped, and a checkpoint trained with one switched on (``data.hflip: true``) is a
+    CheckpointError of one line naming the option and the git tag of its code.
+
     ``inference`` (:data:`viewseg.model.method.INFERENCE_MODES`) is the method's inference setting
     (:meth:`~viewseg.model.method.Method.set_inference`: ``fast``, the default, ``compiled`` or ``exact``; methods
     with one way to predict ignore it)."""
+    from viewseg.core.retired import RetiredOptionError
+    from viewseg.model.checkpoint import CheckpointError, resolve_checkpoint
     from viewseg.model.method import INFERENCE_MODES
     from viewseg.model.registry import load_method
+    from viewseg.train.config import saved_config
 
     if inference not in INFERENCE_MODES:
         raise ValueError(f"inference must be one of {INFERENCE_MODES}, got {inference!r}")
     model, cfg = load_method(checkpoint, method, overrides, device)
+    try:
+        cfg = saved_config(cfg, str(resolve_checkpoint(checkpoint)))
+    except RetiredOptionError as e:
+        raise CheckpointError(str(e)) from None
     model.set_inference(inference)
     return model, cfg
 
