@@ -16,10 +16,8 @@ from dataclasses import dataclass, field
 
 from viewseg.core.config import ConfigError, add_config_arguments, add_set_arguments, config_from_args, config_keys
 from viewseg.labelmaps import LABEL_SET_NAMES
+from viewseg.model.method import INFERENCE_MODES
 from viewseg.trajectories.noise import CameraNoise
-
-#: ``--inference`` modes of ViewSeg's whole-image rendering (configs: :func:`viewseg.eval.evaluate.load_model`).
-INFERENCE_MODES = ("fast", "compiled", "exact")
 
 _FLAGS = "_eval_flags"
 """Parser default (and so namespace attribute) holding ``{field: option name}`` of the fields a command added."""

@@ -95,6 +95,12 @@ class Method:
         ``width``, with ``src_c2w`` (V, 4, 4) as the source cameras; eval mode, no gradients."""
         raise NotImplementedError
 
+    def parameter_groups(self) -> list[dict]:
+        """The optimiser's parameter groups (``torch.optim`` form: dicts with ``params`` and optional per-group
+        settings). The default: one group of every parameter, in ``parameters()`` order; a method that wants
+        other settings for some layers returns more groups."""
+        return [{"params": list(self.parameters())}]
+
     def compile_for_training(self) -> bool:
         """Make the training computation go through ``torch.compile`` from now on (``TrainConfig.compile``);
         False when the method has no compiled path (the default: the trainer trains eagerly and says so)."""

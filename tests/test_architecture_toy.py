@@ -67,6 +67,8 @@ def test_the_method_interface_defaults_and_viewseg_overrides():
     toy = toy_module().Constant(toy_module().ConstantConfig(3))
     assert toy.compile_for_training() is False and toy.ddp_find_unused_parameters is False
     toy.set_inference("exact")  # one way to predict: ignored
+    (group,) = toy.parameter_groups()  # one group of every parameter, in parameters() order
+    assert set(group) == {"params"} and [id(p) for p in group["params"]] == [id(p) for p in toy.parameters()]
     small = dict(backbone="resnet18", encoder_weights=None, n_coarse=4, n_fine=0, hidden=16, feature_dim=16)
     model = ViewSeg(ModelConfig(**small))
     assert model.ddp_find_unused_parameters is False

@@ -56,6 +56,7 @@ from viewseg.data import images
 from viewseg.data.pairs import PairSample
 from viewseg.labelmaps import colorize
 from viewseg.model import checkpoint as ckpt_io
+from viewseg.model.method import Method
 from viewseg.model.inference import fast_bf16
 from viewseg.model.registry import build_method, method_class
 
@@ -85,11 +86,13 @@ class TrainResult:
 
 
 def make_optimizer(model: torch.nn.Module, lr: float, device: torch.device) -> torch.optim.Adam:
-    """Adam over all parameters, one group; the fused single-kernel form where torch has one (CPU and CUDA): same
+    """Adam over the method's parameter groups (:meth:`viewseg.model.method.Method.parameter_groups`; every
+    parameter of another module, one group); the fused single-kernel form where torch has one (CPU and CUDA): same
     update rule, on 2 CPU cores 17 ms instead of 74 ms per step for ViewSeg's 220 tensors (23 M parameters). The
     optimizer state (and so a checkpoint) is the same either way."""
     fused = device.type in ("cpu", "cuda")
-    return torch.optim.Adam(model.parameters(), lr=lr, fused=fused or None)
+    groups = model.parameter_groups() if isinstance(model, Method) else model.parameters()
+    return torch.optim.Adam(groups, lr=lr, fused=fused or None)
 
 
 def set_learning_rate(optimizer: torch.optim.Optimizer, o, step: int) -> None:
