@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -54,6 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     from viewseg.model import resolve_device
     from viewseg.core.config import ConfigError
     from viewseg.core.io import atomic_write, output_folder_problem
+    from viewseg.core.lock import FolderLockedError, hold_folder
     from viewseg.model.checkpoint import load_checkpoint
     from viewseg.trajectories.noise import CameraNoise
 
@@ -64,24 +66,30 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as e:
         print(f"viewseg-baselines: {e}", file=sys.stderr)
         return 2
-    try:
-        run_cfg = load_checkpoint(args.seg2d).config
-        d = run_cfg["data"]
-        size = (opts.width or d["width"], opts.height or d["height"])
-        ds = eval_dataset(opts.dataset, run_cfg, opts.scenes, None, size, opts.max_pairs)
-        noise = CameraNoise(opts.camera_noise_deg, 0.0, opts.noise_seed)
-        results = evaluate_baselines(args.seg2d, ds, opts.variants, noise, opts.splat_radius,
-                                     resolve_device(opts.device), progress=not opts.no_progress)
-    except ValueError as e:  # CheckpointError, DatasetFolderError, ImageFileError, a checkpoint unfit for the data
-        print(f"viewseg-baselines: {e}", file=sys.stderr)
-        return 1
-    write_baselines(results, args.out, extra={"seg2d": str(Path(args.seg2d).resolve()),
-                                              "splat_radius": opts.splat_radius})
-    table = markdown_table({k: (r.semantic, r.depth) for k, r in results.items()}, compact=True)
-    n = next(iter(results.values())).num_pairs
-    with atomic_write(args.out / "baselines.md") as f:
-        f.write((f"# Baselines: {n} pairs of {opts.dataset}, camera noise {opts.camera_noise_deg:g} deg\n\n"
-                 + table).encode())
+    with ExitStack() as lock:
+        try:
+            lock.enter_context(hold_folder(args.out, "report folder"))  # one writer per report folder
+        except FolderLockedError as e:
+            print(f"viewseg-baselines: {e}", file=sys.stderr)
+            return 2
+        try:
+            run_cfg = load_checkpoint(args.seg2d).config
+            d = run_cfg["data"]
+            size = (opts.width or d["width"], opts.height or d["height"])
+            ds = eval_dataset(opts.dataset, run_cfg, opts.scenes, None, size, opts.max_pairs)
+            noise = CameraNoise(opts.camera_noise_deg, 0.0, opts.noise_seed)
+            results = evaluate_baselines(args.seg2d, ds, opts.variants, noise, opts.splat_radius,
+                                         resolve_device(opts.device), progress=not opts.no_progress)
+        except ValueError as e:  # CheckpointError, DatasetFolderError, ImageFileError, a checkpoint unfit for the data
+            print(f"viewseg-baselines: {e}", file=sys.stderr)
+            return 1
+        write_baselines(results, args.out, extra={"seg2d": str(Path(args.seg2d).resolve()),
+                                                  "splat_radius": opts.splat_radius})
+        table = markdown_table({k: (r.semantic, r.depth) for k, r in results.items()}, compact=True)
+        n = next(iter(results.values())).num_pairs
+        with atomic_write(args.out / "baselines.md") as f:
+            f.write((f"# Baselines: {n} pairs of {opts.dataset}, camera noise {opts.camera_noise_deg:g} deg\n\n"
+                     + table).encode())
     print(table)
     print(f"wrote {args.out}/<variant>/metrics.json and {args.out / 'baselines.md'}")
     return 0

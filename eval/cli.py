@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from contextlib import ExitStack
 from pathlib import Path
 
 from viewseg.eval.options import add_eval_arguments, add_eval_set_arguments
@@ -35,6 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from viewseg.core.config import ConfigError
     from viewseg.core.io import FileFormatError, output_folder_problem
+    from viewseg.core.lock import FolderLockedError, hold_folder
     from viewseg.data.layout import DatasetFolderError
     from viewseg.eval.evaluate import eval_dataset, evaluate, load_model, write_report
     from viewseg.eval.metrics import markdown_table
@@ -73,12 +75,19 @@ def main(argv: list[str] | None = None) -> int:
     if problem := output_folder_problem(out):
         return fail(f"{out}: cannot hold the report: {problem}", 2)
     noise = CameraNoise(opts.camera_noise_deg, opts.camera_noise_translation, opts.noise_seed)
-    try:
-        result = evaluate(model, ds, noise, args.save_predictions, progress=not opts.no_progress)
-    except (DatasetFolderError, FileFormatError) as e:  # a bad image of a pair: no report is written
-        return fail(e, 1)
-    js, md = write_report(result, out, run_dir.name, {"method": opts.method or run_cfg.get("method"),
-                                                      "inference": opts.inference})
+    with ExitStack() as locks:  # one writer per report folder (and predictions folder)
+        try:
+            for folder in (out, args.save_predictions):
+                if folder is not None:
+                    locks.enter_context(hold_folder(folder, "evaluation output folder"))
+        except FolderLockedError as e:
+            return fail(e, 2)
+        try:
+            result = evaluate(model, ds, noise, args.save_predictions, progress=not opts.no_progress)
+        except (DatasetFolderError, FileFormatError) as e:  # a bad image of a pair: no report is written
+            return fail(e, 1)
+        js, md = write_report(result, out, run_dir.name, {"method": opts.method or run_cfg.get("method"),
+                                                          "inference": opts.inference})
     print(markdown_table({run_dir.name: (result.semantic, result.depth)}))
     print(f"wrote {js} and {md}")
     return 0

@@ -51,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     from viewseg.eval.robustness import parse_levels, parse_models, pivot_table, run_study
     from viewseg.core.config import ConfigError
     from viewseg.core.io import FileFormatError, output_folder_problem
+    from viewseg.core.lock import FolderLockedError, hold_folder
     from viewseg.eval.options import eval_options
     from viewseg.model import prepare_device
     from viewseg.model.checkpoint import CheckpointError
@@ -73,9 +74,13 @@ def main(argv: list[str] | None = None) -> int:
     size = (opts.width, opts.height) if opts.width else None
     device = prepare_device(opts.device)
     try:
-        result = run_study(models, opts.dataset, levels, args.out, opts.scenes, opts.max_pairs, size, opts.label_set,
-                           opts.noise_seed, opts.camera_noise_translation, device, opts.inference,
-                           progress=not opts.no_progress)
+        with hold_folder(args.out, "study folder"):  # one writer per study folder
+            result = run_study(models, opts.dataset, levels, args.out, opts.scenes, opts.max_pairs, size,
+                               opts.label_set, opts.noise_seed, opts.camera_noise_translation, device, opts.inference,
+                               progress=not opts.no_progress)
+    except FolderLockedError as e:
+        print(f"viewseg-robustness: {e}", file=sys.stderr)
+        return 2
     except (CheckpointError, DatasetFolderError, FileFormatError) as e:
         print(f"viewseg-robustness: {e}", file=sys.stderr)
         return 1

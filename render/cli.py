@@ -5,6 +5,12 @@ scene files, an output folder holding something else, a crashed worker: each rep
 scenes rendered all the same), 2 for bad options (the message names the option). Every message is one line
 ``viewseg-render: <message>`` on stderr. ``OUT/index.json`` (``index-shardIofN.json`` with ``--shard``) lists the
 complete scenes of every run into OUT: a run adds its scenes to the entries already there.
+
+One writer per output: a run holds the lock (:mod:`viewseg.core.lock`) of its index file and of every scene folder
+it renders from start to end, so a second render into the same OUT (or of the same scene) is refused with exit
+status 2 and one line naming the first; ``--shard`` jobs of disjoint scenes run side by side. Worker processes
+take no lock (the scene they write is locked by this process). Two scenes of one name (``a/room``, ``b/room``)
+would share ``OUT/room``: refused before anything is rendered.
 """
 
 from __future__ import annotations
@@ -13,6 +19,7 @@ import argparse
 import json
 import re
 import sys
+from contextlib import ExitStack
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -20,6 +27,7 @@ from pathlib import Path
 
 from viewseg.core.config import ConfigError, add_config_arguments, add_set_arguments, config_from_args
 from viewseg.core.io import is_temp_file, output_folder_problem, write_json
+from viewseg.core.lock import FolderLockedError, hold_folder
 from viewseg.data import layout
 from viewseg.data.writer import DatasetError
 from viewseg.render.dataset import RenderConfig, SceneRenderResult, render_scene
@@ -40,6 +48,17 @@ def find_scenes(paths: list[str]) -> list[Path]:
             raise SystemExit(f"{PROG}: {p}: not a scene folder (no habitat/mesh_semantic.ply) "
                              "and no scene folders inside it")
     return sorted(dict.fromkeys(p.resolve() for p in found))
+
+
+def same_name_problem(scenes: list[Path], out: Path) -> str | None:
+    """The first two scene folders of one name (both would be written to ``out/<name>``), or None."""
+    seen: dict[str, Path] = {}
+    for s in scenes:
+        if s.name in seen:
+            return (f"scenes {seen[s.name]} and {s} would both be written to {out / s.name} (one output folder per "
+                    f"scene name); render them into different --out folders or rename one")
+        seen[s.name] = s
+    return None
 
 
 def parse_shard(text: str) -> tuple[int, int]:
@@ -250,25 +269,33 @@ def main(argv: list[str] | None = None) -> int:
     if problem := output_folder_problem(args.out):
         return _fail(f"--out {args.out}: {problem}", 2)
     scenes = find_scenes(args.scenes)
+    if problem := same_name_problem(scenes, args.out):  # every shard refuses alike: checked before sharding
+        return _fail(problem, 2)
     i, n = args.shard
     scenes = scenes[i::n]
     if not scenes:
         return _fail(f"shard {i}/{n} has no scenes", 0)
     index = index_path(args.out, args.shard)
-    try:
-        old_index = read_index(index)
-    except DatasetError as e:
-        return _fail(str(e), 1)
-
     created_out = not args.out.exists()
-    outcomes = render_all(scenes, args.out, cfg, args.workers)
-    results = [o.result for o in outcomes if o.result is not None]
-    for r in sorted(results, key=lambda r: r.scene):
-        print(f"{r.scene}: {r.num_views} views ({r.rendered} rendered now), {r.num_pairs} pairs -> {r.out_dir}")
-    if args.out.is_dir():
-        update_index(index, old_index, [r.scene for r in results])
-        if created_out and not any(args.out.iterdir()):
-            args.out.rmdir()  # nothing rendered into a folder this run made: leave no trace
+    with ExitStack() as locks:
+        try:
+            locks.enter_context(hold_folder(index, "the scene index of a render into this --out", print))
+            for s in scenes:
+                locks.enter_context(hold_folder(args.out / s.name, "scene folder", print))
+        except FolderLockedError as e:
+            return _fail(str(e), 2)
+        try:
+            old_index = read_index(index)
+        except DatasetError as e:
+            return _fail(str(e), 1)
+        outcomes = render_all(scenes, args.out, cfg, args.workers)
+        results = [o.result for o in outcomes if o.result is not None]
+        for r in sorted(results, key=lambda r: r.scene):
+            print(f"{r.scene}: {r.num_views} views ({r.rendered} rendered now), {r.num_pairs} pairs -> {r.out_dir}")
+        if args.out.is_dir():
+            update_index(index, old_index, [r.scene for r in results])
+    if created_out and args.out.is_dir() and not any(args.out.iterdir()):
+        args.out.rmdir()  # nothing rendered into a folder this run made: leave no trace
     failures = [o.error for o in outcomes if o.error is not None]
     for message in failures:
         _fail(message, 1)

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from viewseg.core.config import add_config_arguments
+from viewseg.core.lock import FolderLockedError, hold_folder
 from viewseg.scenes.synth import ROOM_TYPES, SceneRecord, generate_dataset
 
 
@@ -90,9 +91,14 @@ def summary_table(records: list[SceneRecord]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    records = generate_dataset(args.out, args.num_scenes, args.seed, faces_target=args.faces,
-                               room_types=tuple(args.room_types) if args.room_types else None,
-                               preview=args.preview, progress=not args.quiet)
+    try:
+        with hold_folder(args.out, "scenes folder"):  # one writer per scenes folder
+            records = generate_dataset(args.out, args.num_scenes, args.seed, faces_target=args.faces,
+                                       room_types=tuple(args.room_types) if args.room_types else None,
+                                       preview=args.preview, progress=not args.quiet)
+    except FolderLockedError as e:
+        print(f"viewseg-synth: {e}", file=sys.stderr)
+        return 2
     if not args.quiet:
         print(summary_table(records))
         print(f"wrote {args.out / 'scenes.json'}")

@@ -5,7 +5,8 @@ in process at 32x24 with 6 views (2 sources per target), and states the exit sta
 fragments expected on stderr. Every row also checks the ``--out`` folder against a snapshot taken before the run:
 unchanged for a failure (no partial scene on a fresh ``--out``), or exactly the files it should hold (byte for
 byte those of an uninterrupted render) for a resume. :func:`test_render_killed_at_any_write_resumes_to_the_same_files`
-kills a render with SIGKILL in the middle of file writes (:mod:`killpoints`) and resumes it.
+kills a render with SIGKILL in the middle of file writes (:mod:`killpoints`) and resumes it;
+:func:`test_a_second_render_is_refused` starts a second render (a second process) while a first one writes.
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ import json
 import pickle
 import re
 import shutil
+import socket
+import subprocess
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -183,6 +186,27 @@ def other_rendered_and_bad_scene(w: World) -> None:
     truncated_ply_scene(w, "bad1")
 
 
+def two_rooms_of_one_name(w: World) -> None:
+    """``a/room`` (the first tiny scene) and ``b/room`` (the second): both would go to ``OUT/room``."""
+    for parent, src in (("a", w.scene), ("b", w.other)):
+        shutil.copytree(src, w.tmp / parent / "room")
+        w.names[f"{parent}_room"] = str(w.tmp / parent / "room")
+
+
+def dead_pid() -> int:
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+def stale_scene_lock(w: World) -> None:
+    """The lock file of ``OUT/<scene>`` as a render killed while writing it leaves it (its holder's pid is dead)."""
+    w.out.mkdir()
+    record = {"pid": dead_pid(), "host": socket.gethostname(), "command": "viewseg-render killed",
+              "started": "2026-12-24 04:00:00 UTC"}
+    (w.out / f".{w.scene.name}.lock").write_text(json.dumps(record) + "\n")
+
+
 # ---------------------------------------------------------------------------------------------- checks
 
 
@@ -213,6 +237,12 @@ def resumed_to_reference(w: World, before: dict, after: dict) -> None:
     assert_reference(w, w.scene, after)
     assert not [k for k in after if is_temp_file(k)]
     assert index_of(after) == [w.scene.name]
+
+
+def lock_taken_over(w: World, before: dict, after: dict) -> None:
+    assert f".{w.scene.name}.lock" in before
+    assert {k.split("/")[0] for k in after} == {w.scene.name, "index.json"}  # the lock file is gone
+    resumed_to_reference(w, before, after)
 
 
 def merged_index(w: World, before: dict, after: dict) -> None:
@@ -293,6 +323,14 @@ TRIALS = [
     Trial("index-merged-with-earlier-run", other_rendered, FRESH, 0, (), merged_index),
     Trial("index-kept-by-a-failed-run", other_rendered_and_bad_scene, ("{bad1}", "--out", "{out}", *SMALL), 1,
           ("{bad1}/habitat/mesh_semantic.ply: truncated file",)),
+    # 11. one output folder per scene name, with or without workers, checked before anything is rendered
+    Trial("two-scenes-of-one-name", two_rooms_of_one_name, ("{a_room}", "{b_room}", "--out", "{out}", *SMALL), 2,
+          ("scenes {a_room} and {b_room} would both be written to {out}/room",)),
+    Trial("workers-2-two-scenes-of-one-name", two_rooms_of_one_name,
+          ("{a_room}", "{b_room}", "--out", "{out}", *SMALL, "--workers", "2"), 2,
+          ("scenes {a_room} and {b_room} would both be written to {out}/room",)),
+    # 12. the lock a killed render left is taken over (a second live writer: test_a_second_render_is_refused)
+    Trial("stale-lock-of-a-killed-render", stale_scene_lock, FRESH, 0, (), lock_taken_over),
 ]
 
 
@@ -370,6 +408,28 @@ def test_intrinsics_reject_nonsense(args, fragment):
     with pytest.raises(ValueError) as e:
         Intrinsics(*args)
     assert fragment in str(e.value)
+
+
+def test_a_second_render_is_refused(tiny_scene_dir, reference, tmp_path):
+    """Two real processes: the first is stopped in its first file write, holding its locks; a second render into
+    the same --out (another trajectory) exits 2 with one line naming the first, and leaves --out as it was; the
+    first then ends with the files of an uninterrupted render."""
+    out = tmp_path / "out"
+    first = killpoints.start_paused("viewseg.render.cli", [tiny_scene_dir, "--out", out, *SMALL], 1, tmp_path / "m")
+    first.wait_paused()
+    before = tree(out)
+    second = subprocess.run([sys.executable, "-m", "viewseg.render.cli", str(tiny_scene_dir), "--out", str(out),
+                             *SMALL, "--yaw-jitter", "25", "--seed", "3"], capture_output=True, text=True, timeout=300)
+    lines = [ln for ln in second.stderr.splitlines() if ln.startswith("viewseg-render: ")]
+    assert second.returncode == 2 and len(lines) == 1 and "Traceback" not in second.stderr, second.stderr
+    assert f"being written by pid {first.pid} on host {socket.gethostname()}, started " in lines[0], lines[0]
+    assert tree(out) == before
+    res = first.go()
+    assert res.returncode == 0, res.stderr[-2000:]
+    after = tree(out)
+    assert_reference(World(tmp_path, tiny_scene_dir, tiny_scene_dir, reference), tiny_scene_dir, after)
+    assert {k.split("/")[0] for k in after} == {tiny_scene_dir.name, "index.json"}  # no lock file left
+    assert index_of(after) == [tiny_scene_dir.name]
 
 
 # ---------------------------------------------------------------------------------------------- kill at any write

@@ -4,7 +4,8 @@
 process with tiny sizes, and states the exit status (2 usage, 1 bad data) and the message expected. Every row also
 checks that stderr holds no traceback and that the watched files (dataset copy, run copy, --out, the input files)
 are byte for byte as before. :func:`test_training_killed_at_any_write_resumes_bit_identically` kills a training
-run with SIGKILL in the middle of file writes (:mod:`tests.killpoints`) and resumes it.
+run with SIGKILL in the middle of file writes (:mod:`tests.killpoints`) and resumes it;
+:func:`test_a_second_training_is_refused` starts a second training (a second process) while a first one writes.
 """
 
 from __future__ import annotations
@@ -13,6 +14,10 @@ import hashlib
 import json
 import os
 import shutil
+import socket
+import subprocess
+import sys
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -38,6 +43,8 @@ class Ctx:
         self.tmp, self._dataset, self._run, self._seg2d = tmp, dataset, run, seg2d
         self.names: dict[str, str] = {"out": str(tmp / "out")}
         self.watched: list[Path] = [tmp / "out"]
+        self.held = ExitStack()
+        """Locks a row's setup holds while the command runs (another writer of ``{out}``)."""
 
     def _copy(self, key: str, src: Path) -> Path:
         if key not in self.names:
@@ -216,6 +223,14 @@ def nothing(ctx):
     pass
 
 
+def out_being_written(ctx):
+    """This test's process writes ``{out}`` (holds its lock); its pid is ``{pid}``."""
+    from viewseg.core.lock import hold_folder
+
+    ctx.held.enter_context(hold_folder(ctx.tmp / "out", "output folder"))
+    ctx.names["pid"] = str(os.getpid())
+
+
 # ---------------------------------------------------------------------------------------------- the table
 
 
@@ -307,6 +322,17 @@ ROWS = [
     Row("robustness-depth-8bit", "robustness", depth_8bit,
         ("{run}", "--dataset", "{data}", "--noise", "0", "--max-pairs", "1", "--scenes", "{scene}", "--out", "{out}",
          "--device", "cpu", "--no-progress"), 1, "{target}: expected a uint16 image with 1 channel(s), got uint8"),
+    # another writer holds --out (two processes: test_a_second_training_is_refused)
+    Row("train-run-folder-being-written", "train", out_being_written, FRESH, 2,
+        "{out}: run folder being written by pid {pid} on host"),
+    Row("eval-out-being-written", "eval", out_being_written, EVAL, 2,
+        "{out}: evaluation output folder being written by pid {pid} on host"),
+    Row("baselines-out-being-written", "baselines", out_being_written,
+        ("{seg2d}", "{data}", "--variants", "oracle", "--max-pairs", "1", "--scenes", "{scene}", "--out", "{out}",
+         "--device", "cpu", "--no-progress"), 2, "{out}: report folder being written by pid {pid} on host"),
+    Row("robustness-out-being-written", "robustness", out_being_written,
+        ("{run}", "--dataset", "{data}", "--noise", "0", "--max-pairs", "1", "--scenes", "{scene}", "--out", "{out}",
+         "--device", "cpu", "--no-progress"), 2, "{out}: study folder being written by pid {pid} on host"),
 ]
 
 PROGS = {"train": "viewseg-train", "train-2d": "viewseg-train-2d", "eval": "viewseg-eval",
@@ -346,8 +372,9 @@ def seg2d_untrained(tiny_dataset_dir, tmp_path_factory):
 
 @pytest.mark.parametrize("row", ROWS, ids=[r.id for r in ROWS])
 def test_bad_input_is_a_one_line_error_and_writes_nothing(row, tiny_dataset_dir, tiny_run, seg2d_untrained,
-                                                          tmp_path, capsys):
+                                                          tmp_path, capsys, request):
     ctx = Ctx(tmp_path, Path(tiny_dataset_dir), Path(tiny_run), seg2d_untrained)
+    request.addfinalizer(ctx.held.close)
     row.setup(ctx)
     argv = [a.format_map(ctx) for a in row.argv]
     fragments = [m.format_map(ctx) for m in ((row.message,) if isinstance(row.message, str) else row.message)]
@@ -425,6 +452,46 @@ def test_training_killed_at_any_write_resumes_bit_identically(tiny_dataset_dir, 
     assert [r["step"] for r in records(run)] == [1, 2, 3] and records(run) == records(reference)
     assert not [p for p in _all_files(run) if is_temp_file(p)]
     assert os.listdir(run / "checkpoints") == ["last.ckpt"]
+
+
+def test_a_second_training_is_refused(tiny_dataset_dir, tmp_path):
+    """Two real processes: the first is stopped writing its config.yaml (holding the run folder's lock); a second
+    training into the same run folder exits 2 with one line naming the first and leaves the folder as it was; the
+    first then ends."""
+    run = tmp_path / "run"
+    args = [*[a.format(data=tiny_dataset_dir) for a in TRAIN], "--out", str(run)]
+    first = killpoints.start_paused("viewseg.train.cli", args, 1, tmp_path / "marks")
+    first.wait_paused()
+    before = snapshot([run])
+    second = subprocess.run([sys.executable, "-m", "viewseg.train.cli", *args], capture_output=True, text=True,
+                            timeout=600)
+    lines = [ln for ln in second.stderr.splitlines() if ln.startswith("viewseg-train: ")]
+    assert second.returncode == 2 and len(lines) == 1 and "Traceback" not in second.stderr, second.stderr
+    assert f"{run}: run folder being written by pid {first.pid} on host {socket.gethostname()}, started " in lines[0]
+    assert snapshot([run]) == before
+    res = first.go()
+    assert res.returncode == 0, res.stderr[-2000:]
+    from viewseg.model.checkpoint import load_checkpoint
+
+    assert load_checkpoint(run).step == 1 and not (tmp_path / ".run.lock").exists()
+
+
+def test_a_killed_trainings_lock_is_taken_over(tiny_dataset_dir, tmp_path, capsys):
+    """A training killed (SIGKILL) while writing leaves its lock file; the next run takes it over, says so in one
+    line naming the dead holder, and removes it at the end."""
+    from viewseg.train.cli import main
+
+    run = tmp_path / "run"
+    args = [*[a.format(data=tiny_dataset_dir) for a in TRAIN], "--out", str(run)]
+    res = killpoints.run("viewseg.train.cli", args, 1)  # killed writing config.yaml
+    assert res.returncode == -9, res.stderr[-2000:]
+    lock = tmp_path / ".run.lock"
+    dead = json.loads(lock.read_text())["pid"]
+    capsys.readouterr()
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert f"{run}: took over the lock left by pid {dead} on host {socket.gethostname()}" in out, out
+    assert not lock.exists()
 
 
 def test_stale_temp_files_are_no_run_and_are_removed(tiny_dataset_dir, tmp_path, capsys):

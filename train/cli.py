@@ -155,6 +155,7 @@ def main(argv: list[str] | None = None, prog: str = "viewseg-train") -> int:
         print(f"{prog}: {e}", file=sys.stderr)
         return 2
     from viewseg.core.io import FileFormatError
+    from viewseg.core.lock import FolderLockedError
     from viewseg.data.layout import DatasetFolderError
     from viewseg.model.checkpoint import CheckpointError
     from viewseg.model.encoder import WeightsFileError
@@ -167,7 +168,7 @@ def main(argv: list[str] | None = None, prog: str = "viewseg-train") -> int:
 
     try:
         result = train(cfg, resume=args.resume, init_from=args.init_from, progress=not args.no_progress)
-    except (ConfigError, RunFolderError) as e:  # the command line asks for something unusable
+    except (ConfigError, RunFolderError, FolderLockedError) as e:  # the command line asks for something unusable
         print(f"{prog}: {e}", file=sys.stderr)
         return 2
     except (DatasetFolderError, FileFormatError, CheckpointError, WeightsFileError, FloatingPointError) as e:

@@ -32,11 +32,13 @@ it was. Every file is written atomically except metrics.jsonl (appended) and the
 killed at any moment, even in the middle of writing a checkpoint, is continued by ``resume`` from the last
 complete checkpoint and ends bit-identical to an uninterrupted run; on start and resume the trainer deletes the
 temporary files (``.NAME.XXXXXXXX.tmp``) a killed run left anywhere in the run folder, and drops the metrics
-records after the checkpoint's step (and a last line cut short).
+records after the checkpoint's step (and a last line cut short). While a run writes, rank 0 holds the run folder's
+lock (:mod:`viewseg.core.lock`): a second run into the same folder is refused, naming the first.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -52,6 +54,7 @@ import torch.distributed as dist
 
 from viewseg.core.config import config_to_yaml
 from viewseg.core.io import atomic_write, copy_file, output_folder_problem, remove_stale_temp_files
+from viewseg.core.lock import hold_folder
 from viewseg.data import images
 from viewseg.data.pairs import PairSample
 from viewseg.labelmaps import colorize
@@ -188,9 +191,10 @@ def train(cfg: TrainConfig, resume: bool = False, init_from: str | Path | None =
     threads = torch.get_num_threads()
     if cfg.cpu_threads:
         torch.set_num_threads(cfg.cpu_threads)
-    try:
-        return _train(cfg, run_dir, info, resume, init_from, progress and info.is_main,
-                      log if info.is_main else (lambda _m: None))
+    try:  # one writer per run folder (FolderLockedError names the other); only rank 0 writes
+        with hold_folder(run_dir, "run folder", log) if info.is_main else contextlib.nullcontext():
+            return _train(cfg, run_dir, info, resume, init_from, progress and info.is_main,
+                          log if info.is_main else (lambda _m: None))
     finally:
         torch.set_num_threads(threads)
         if info.created and dist.is_initialized():
