@@ -2,8 +2,9 @@
 
 A folder ``F`` is locked through the file ``F.parent/.F.name.lock``, beside the folder and not inside it, so the
 folder holds exactly the command's outputs (listings, digests and byte-for-byte comparisons of it never see the
-lock; only where the parent cannot be written is the file ``F/.F.name.lock``). The lock is ``fcntl.flock(LOCK_EX | LOCK_NB)`` on that file, which the kernel releases when the holder exits
-in any way, ``kill -9`` included. The file records the holder as JSON (pid, host, command, start time; one
+lock; only where the parent cannot be written is the file ``F/.F.name.lock``). The lock is
+``fcntl.flock(LOCK_EX | LOCK_NB)`` on that file, which the kernel releases when the holder exits in any way,
+``kill -9`` included. The file records the holder as JSON (pid, host, command, start time; one
 ``write`` into the locked file: replacing the file would replace the locked inode, so not
 :func:`viewseg.core.io.atomic_write`). A second writer gets :class:`FolderLockedError` naming the holder. A lock
 file left by a killed holder no longer carries a kernel lock: it is taken over, with one log line naming the dead

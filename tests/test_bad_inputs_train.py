@@ -255,6 +255,10 @@ FRESH = (*TRAIN, "--out", "{out}")
 EVAL = ("{run}", "{data}", "--out", "{out}", "--max-pairs", "1", "--scenes", "{scene}", "--device", "cpu",
         "--no-progress")
 CKPT_IN_RUN = "{run}/checkpoints/last.ckpt"
+BASELINES = ("{seg2d}", "{data}", "--variants", "oracle", "--max-pairs", "1", "--scenes", "{scene}", "--out", "{out}",
+             "--device", "cpu", "--no-progress")
+ROBUSTNESS = ("{run}", "--dataset", "{data}", "--noise", "0", "--max-pairs", "1", "--scenes", "{scene}", "--out",
+              "{out}", "--device", "cpu", "--no-progress")
 
 ROWS = [
     Row("train-out-is-a-file", "train", out_is_a_file, FRESH, 2,
@@ -317,22 +321,18 @@ ROWS = [
     Row("eval-metadata-step-negative", "eval", step_in_run, EVAL, 1,
         CKPT_IN_RUN + ": metadata field 'step' must be a non-negative integer, got -5"),
     Row("baselines-rgb-random-bytes", "baselines", rgb_random_bytes,
-        ("{seg2d}", "{data}", "--variants", "oracle", "--max-pairs", "1", "--scenes", "{scene}", "--out", "{out}",
-         "--device", "cpu", "--no-progress"), 1, "{target}: not a readable image"),
+        BASELINES, 1, "{target}: not a readable image"),
     Row("robustness-depth-8bit", "robustness", depth_8bit,
-        ("{run}", "--dataset", "{data}", "--noise", "0", "--max-pairs", "1", "--scenes", "{scene}", "--out", "{out}",
-         "--device", "cpu", "--no-progress"), 1, "{target}: expected a uint16 image with 1 channel(s), got uint8"),
+        ROBUSTNESS, 1, "{target}: expected a uint16 image with 1 channel(s), got uint8"),
     # another writer holds --out (two processes: test_a_second_training_is_refused)
     Row("train-run-folder-being-written", "train", out_being_written, FRESH, 2,
         "{out}: run folder being written by pid {pid} on host"),
     Row("eval-out-being-written", "eval", out_being_written, EVAL, 2,
         "{out}: evaluation output folder being written by pid {pid} on host"),
     Row("baselines-out-being-written", "baselines", out_being_written,
-        ("{seg2d}", "{data}", "--variants", "oracle", "--max-pairs", "1", "--scenes", "{scene}", "--out", "{out}",
-         "--device", "cpu", "--no-progress"), 2, "{out}: report folder being written by pid {pid} on host"),
+        BASELINES, 2, "{out}: report folder being written by pid {pid} on host"),
     Row("robustness-out-being-written", "robustness", out_being_written,
-        ("{run}", "--dataset", "{data}", "--noise", "0", "--max-pairs", "1", "--scenes", "{scene}", "--out", "{out}",
-         "--device", "cpu", "--no-progress"), 2, "{out}: study folder being written by pid {pid} on host"),
+        ROBUSTNESS, 2, "{out}: study folder being written by pid {pid} on host"),
 ]
 
 PROGS = {"train": "viewseg-train", "train-2d": "viewseg-train-2d", "eval": "viewseg-eval",
