@@ -12,6 +12,7 @@ Each stage lists its own retired keys beside its config (``viewseg.model.config.
 from __future__ import annotations
 
 import copy
+import dataclasses
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -40,6 +41,12 @@ class Retired:
 
 #: ``Retired.off`` for a key dropped whatever its value.
 ANY_VALUE = _ANY
+
+
+def under(prefix: str, table: Iterable[Retired]) -> tuple[Retired, ...]:
+    """``table``'s entries with their keys under ``prefix``: a stage's own table as the keys of a larger config
+    (ViewSeg's ``view_spread`` as a run config's ``model.view_spread``)."""
+    return tuple(dataclasses.replace(r, key=f"{prefix}.{r.key}") for r in table)
 
 
 class RetiredOptionError(ConfigError):

@@ -77,7 +77,7 @@ def load_method(checkpoint, method: str | None = None, overrides: dict[str, Any]
     settings (``retired_options``) are dropped from the saved config where off; a checkpoint with one switched on
     is a CheckpointError naming the option and the tag of its code (:mod:`viewseg.core.retired`).
     """
-    from viewseg.core.retired import RetiredOptionError, drop_retired
+    from viewseg.core.retired import RetiredOptionError, drop_retired, under
     from viewseg.model.checkpoint import CheckpointError, load_checkpoint
 
     ckpt = load_checkpoint(checkpoint)
@@ -86,9 +86,8 @@ def load_method(checkpoint, method: str | None = None, overrides: dict[str, Any]
     cls, base = method_class(name), method_class(trained)
     if not issubclass(cls, base):
         raise CheckpointError(f"{ckpt.path}: holds a {trained!r} model, which cannot be evaluated as {name!r}")
-    retired = [dataclasses.replace(r, key=f"model.{r.key}") for r in cls.retired_options]
     try:
-        saved = drop_retired(ckpt.config, retired, str(ckpt.path))
+        saved = drop_retired(ckpt.config, under("model", cls.retired_options), str(ckpt.path))
     except RetiredOptionError as e:
         raise CheckpointError(str(e)) from None
     values = dict(saved.get("model", {}), **(overrides or {}))

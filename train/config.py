@@ -24,7 +24,7 @@ from typing import Generic, TypeVar
 import yaml
 
 from viewseg.core.config import ConfigError, config_from_dict
-from viewseg.core.retired import Retired, drop_retired
+from viewseg.core.retired import Retired, drop_retired, under
 from viewseg.data.release import DEPTH_UNITS as RELEASE_DEPTH_UNITS, SPLITS as RELEASE_SPLITS
 from viewseg.labelmaps import LABEL_SET_NAMES, get_label_set
 from viewseg.model import ModelConfig
@@ -44,7 +44,7 @@ LR_SCHEDULES = ("constant", "cosine")
 #: what the trainer does now. A config.yaml or checkpoint with one of them switched on is refused
 #: (:func:`saved_config`).
 RETIRED: tuple[Retired, ...] = (
-    *(dataclasses.replace(r, key=f"model.{r.key}") for r in MODEL_RETIRED),
+    *under("model", MODEL_RETIRED),
     Retired("data.camera_noise_ramp_steps", off=0),
     Retired("data.camera_noise_source_rays", off="noisy"),
     Retired("data.hflip", off=False),
